@@ -1,0 +1,55 @@
+# Seal G1500 — the "SEAL working setting OJF final" of the original implementation
+# (shared reference: anchor_paparazzi.md §7.1 and §7.3, airframe indoor_without_90_sh_seal_soaring_pixhawk4_Feb24).
+# Units are in the key names; angles may be given as *_deg or *_rad.
+
+airframe:
+  name: seal_g1500
+  mass_kg: 1.21                   # estimate (sitl.md §2); the original does not state it
+  wing_area_m2: 0.2568            # from Q = 0.5 rho S = 0.1573 kg/m
+  air_density_kgpm3: 1.225
+  thrust_max_specific_mps2: 38.4  # G1_THRUST 4.0e-3 m/s^2 per motor unit x 9600 units
+  motor_bandwidth_radps: 23.57
+
+aero:
+  polar: naca1410
+  aoa_scale: 0.9
+  aoa_offset_deg: 0.0
+  cl_scale: 0.6
+  cl_offset: 0.2                  # SPLINE_CL_OFFSET (Seal)
+  cd_scale: 0.6
+  cd_offset: 0.0
+  pitch_lift_slope_per_rad: 2.225 # BASE model: LIFTD_ASQ 0.35 / Q 0.1573
+
+controller:
+  rate_hz: 100
+  preset: SAOS
+  position_gain_per_s: [1.0, 1.0, 1.0]
+  speed_gain_per_s: [1.0, 1.0, 1.0]
+  climb_speed_max_mps: 4.0
+  descent_speed_max_mps: 4.0
+  accel_up_max_mps2: 4.5
+  accel_down_max_mps2: 4.0
+  accel_horizontal_base_mps2: 3.0
+  accel_horizontal_per_airspeed_mps2: 5.0
+  cruise_airspeed_mps: 12.0
+  accel_error_horizontal_max_mps2: 6.0
+  accel_error_vertical_max_mps2: 9.0
+  filter_cutoff_hz: 5.0
+  max_bank_deg: 30
+  pitch_min_deg: -30
+  pitch_max_deg: 10
+  critical_aoa_rad: 0.1396        # 8 deg
+  aoa_model_min_rad: -0.51
+  aoa_model_max_rad: 0.17         # SOARING_MAX_AOA 10 deg
+  vane_min_airspeed_mps: 6.3
+  aoa_limit_min_airspeed_mps: 7.0
+  wls:
+    gamma: 1000.0
+    wv: [1.0, 10.0, 3.0]
+    wu: [1.0, 1.0, 1.0]
+    reduced_wv: [1.0, 1.0]
+    reduced_wu: [1.0, 1.0]
+  switching:
+    reduced_axes: yz
+  research:
+    allocation_frame: ned

@@ -1,0 +1,223 @@
+"""Typed configuration of an aircraft and its SAOS controller, loaded from YAML and validated.
+
+Every tunable is declared once below (meaning, SI unit, range); `saos config check` and
+`saos config params` print from these declarations. Values and their sources for the bundled
+aircraft are in ``configs/aircraft/*.yaml``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .params import ConfigError, load_section, param, section
+
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class AirframeParams:
+    """Mass properties and the controller's thrust model."""
+
+    name: str = param("aircraft", "aircraft name (appears in logs and file names)")
+    mass_kg: float = param(0.716, "take-off mass", "kg", min=0.0, min_exclusive=True)
+    wing_area_m2: float = param(0.18, "reference wing area S", "m^2", min=0.0, min_exclusive=True)
+    air_density_kgpm3: float = param(1.225, "air density rho", "kg/m^3", min=0.5, max=1.5)
+    thrust_max_specific_mps2: float = param(
+        24.0, "thrust per unit mass at full throttle (thrust model T/m = throttle * this)", "m/s^2",
+        min=0.0, min_exclusive=True)
+    motor_bandwidth_radps: float = param(
+        23.57, "first-order motor model bandwidth used to estimate the thrust state", "rad/s",
+        min=0.0, min_exclusive=True)
+
+    @property
+    def dynamic_pressure_coefficient(self) -> float:
+        """Q = 0.5 * rho * S, in kg/m: lift = Q * V^2 * CL."""
+        return 0.5 * self.air_density_kgpm3 * self.wing_area_m2
+
+
+@dataclass(frozen=True)
+class AeroParams:
+    """The controller's lift/drag model: a polar table, scaled and offset per aircraft."""
+
+    polar: str = param("naca1410", "bundled polar name or path to a CSV polar table")
+    polar_alpha_column: str = param("alpha_deg", "CSV column with the angle of attack in degrees")
+    polar_cl_column: str = param("nf_CL_Re150k", "CSV column with the lift coefficient")
+    polar_cd_column: str = param("nf_CD_Re150k", "CSV column with the drag coefficient")
+    kink_low_rad: float = param(-2.0 * DEG, "lower edge of the laminar-bubble kink left out of the fit",
+                                "rad", deg=True)
+    kink_high_rad: float = param(1.0 * DEG, "upper edge of the laminar-bubble kink left out of the fit",
+                                 "rad", deg=True)
+    aoa_scale: float = param(0.9, "alpha scale s_a: model alpha = alpha / s_a - o_a", min=0.1, max=10.0)
+    aoa_offset_rad: float = param(0.0, "alpha offset o_a", "rad", deg=True)
+    cl_scale: float = param(0.6, "lift scale s_CL: CL = s_CL * CL_polar + o_CL", min=0.0, max=10.0)
+    cl_offset: float = param(0.0, "lift offset o_CL", min=-2.0, max=2.0)
+    cd_scale: float = param(0.6, "drag scale s_CD: CD = s_CD * CD_polar + o_CD", min=0.0, max=10.0)
+    cd_offset: float = param(0.0, "drag offset o_CD (parasite drag of the airframe)", min=-1.0, max=1.0)
+    pitch_lift_slope_per_rad: float = param(
+        5.0, "BASE model: lift slope dCL/dtheta with pitch standing in for AoA", "1/rad",
+        min=0.0, max=20.0)
+
+    def check(self) -> list[tuple[str, str]]:
+        if self.kink_low_rad >= self.kink_high_rad:
+            return [("kink_high_deg", "must be above kink_low_deg")]
+        return []
+
+
+@dataclass(frozen=True)
+class WlsParams:
+    """Weighted least-squares allocation: min |gamma Wv (G du - v)|^2 + |Wu (du - du_pref)|^2."""
+
+    gamma: float = param(1000.0, "priority of meeting v over the preferences (objective weight gamma^2)",
+                         min=0.0, min_exclusive=True)
+    wv: tuple[float, float, float] = param((1.0, 1.0, 3.0), "axis weights Wv (x, y, z)", min=0.0)
+    wu: tuple[float, float, float] = param((1.0, 1.0, 1.0), "control weights Wu (roll, pitch, thrust)",
+                                           min=0.0, min_exclusive=True)
+    reduced_wv: tuple[float, float] = param((1.0, 1.0), "axis weights of the reduced 2-axis problem",
+                                            min=0.0)
+    reduced_wu: tuple[float, float] = param((1.0, 1.0), "control weights (roll, pitch) of the reduced problem",
+                                            min=0.0, min_exclusive=True)
+
+
+@dataclass(frozen=True)
+class SwitchingParams:
+    """When the full solution pins thrust at zero, solve a reduced 2-axis problem instead."""
+
+    reduced_axes: str = param("yz", "axes kept by the reduced problem: yz (lateral + vertical) "
+                                    "or xy (longitudinal + lateral)", choices=("yz", "xy"))
+    release_margin_mps2: float = param(
+        0.0, "hysteresis: stay reduced until the full solution's thrust exceeds zero by this", "m/s^2",
+        min=0.0, max=10.0)
+    min_hold_s: float = param(0.0, "hysteresis: stay reduced at least this long", "s", min=0.0, max=10.0)
+
+
+@dataclass(frozen=True)
+class ResearchOptions:
+    """Reproduction aids and study options; all off by default (see docs/controller.md)."""
+
+    allocation_frame: str = param("ned", "frame in which the allocation is posed: ned (paper) or heading",
+                                  choices=("ned", "heading"))
+    anchor_thrust_bounds: bool = param(
+        False, "original: thrust bounds in motor units (0..motor_full_scale) against an m/s^2 increment")
+    anchor_motor_full_scale: float = param(9600.0, "original: motor command at full throttle", "PPRZ",
+                                           min=1.0)
+    anchor_active_set: bool = param(
+        False, "original: active-set solver with feasibility tolerance 1.0 and at most 10 iterations")
+    anchor_thrust_from_pitch: bool = param(False, "original: thrust in G_T guessed as g*sin(theta)")
+    anchor_unit_mass: bool = param(False, "original: implicit 1 kg mass in L, dL/dalpha, dD/dalpha")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """The INDI outer loop: gains, bounds, filter, allocation and switching."""
+
+    rate_hz: float = param(100.0, "control loop rate", "Hz", min=10.0, max=1000.0)
+    gravity_mps2: float = param(9.81, "gravitational acceleration", "m/s^2", min=9.7, max=9.9)
+    preset: str = param("SAOS", "controller configuration", choices=(
+        "BASE", "AOS-A", "AOS-D", "AOS-E", "AOS-SW", "AOS-E-SW", "SAOS"))
+    position_gain_per_s: tuple[float, float, float] = param(
+        (1.0, 1.0, 1.0), "position error -> speed setpoint gains (N, E, D)", "1/s", min=0.0, max=20.0)
+    speed_gain_per_s: tuple[float, float, float] = param(
+        (1.2, 1.5, 1.2), "speed error -> acceleration setpoint gains (N, E, D)", "1/s", min=0.0, max=20.0)
+    climb_speed_max_mps: float = param(4.0, "largest commanded climb speed", "m/s", min=0.0, min_exclusive=True)
+    descent_speed_max_mps: float = param(4.0, "largest commanded descent speed", "m/s", min=0.0,
+                                         min_exclusive=True)
+    accel_up_max_mps2: float = param(4.5, "largest upward acceleration setpoint", "m/s^2", min=0.0)
+    accel_down_max_mps2: float = param(4.0, "largest downward acceleration setpoint", "m/s^2", min=0.0)
+    accel_horizontal_base_mps2: float = param(
+        3.0, "horizontal acceleration setpoint bound at zero airspeed", "m/s^2", min=0.0)
+    accel_horizontal_per_airspeed_mps2: float = param(
+        5.0, "added to that bound at the cruise airspeed (linear in airspeed)", "m/s^2", min=0.0)
+    cruise_airspeed_mps: float = param(12.0, "cruise airspeed scaling the horizontal bound", "m/s",
+                                       min=1.0)
+    accel_error_horizontal_max_mps2: float = param(6.0, "bound on each horizontal component of v", "m/s^2",
+                                                   min=0.0, min_exclusive=True)
+    accel_error_vertical_max_mps2: float = param(9.0, "bound on the vertical component of v", "m/s^2",
+                                                 min=0.0, min_exclusive=True)
+    filter_cutoff_hz: float = param(5.0, "2nd-order Butterworth cutoff for acceleration, attitude, thrust, "
+                                         "AoA and airspeed", "Hz", min=0.1)
+    max_bank_rad: float = param(30.0 * DEG, "bank limit", "rad", deg=True, min=1.0 * DEG, max=80.0 * DEG)
+    pitch_min_rad: float = param(-30.0 * DEG, "lowest pitch", "rad", deg=True, min=-80.0 * DEG, max=0.0)
+    pitch_max_rad: float = param(15.0 * DEG, "highest pitch", "rad", deg=True, min=0.0, max=80.0 * DEG)
+    critical_aoa_rad: float = param(0.25, "AoA pitch limit alpha_max: theta_max = alpha_max - alpha + theta",
+                                    "rad", deg=True, min=0.0, max=40.0 * DEG)
+    aoa_model_min_rad: float = param(-0.51, "AoA clamp before the lift/drag model (low)", "rad", deg=True)
+    aoa_model_max_rad: float = param(0.34, "AoA clamp before the lift/drag model (high)", "rad", deg=True)
+    vane_min_airspeed_mps: float = param(
+        6.3, "below it the vane is not trusted: pitch stands in for AoA and the model airspeed is floored "
+             "here", "m/s", min=0.0)
+    aoa_limit_min_airspeed_mps: float = param(7.0, "AoA pitch limit active only above this airspeed", "m/s",
+                                              min=0.0)
+    wls: WlsParams = section(WlsParams)
+    switching: SwitchingParams = section(SwitchingParams)
+    research: ResearchOptions = section(ResearchOptions)
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    def check(self) -> list[tuple[str, str]]:
+        problems = []
+        if self.filter_cutoff_hz >= 0.5 * self.rate_hz:
+            problems.append(("filter_cutoff_hz", f"must be below half the loop rate ({0.5 * self.rate_hz:g} Hz)"))
+        if self.aoa_model_min_rad >= self.aoa_model_max_rad:
+            problems.append(("aoa_model_max_deg", "must be above aoa_model_min_deg"))
+        return problems
+
+
+@dataclass(frozen=True)
+class AircraftConfig:
+    """One aircraft file: the airframe, its aerodynamic model and its controller."""
+
+    airframe: AirframeParams = section(AirframeParams)
+    aero: AeroParams = section(AeroParams)
+    controller: ControllerParams = section(ControllerParams)
+
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+
+def resolve_aircraft_path(name_or_path: str | Path) -> Path:
+    """A path as given, or the name of a bundled aircraft file (``eclipson_c``)."""
+    path = Path(name_or_path)
+    if path.exists() or path.suffix:
+        return path
+    return CONFIG_DIR / "aircraft" / f"{name_or_path}.yaml"
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file, turning every way it can fail into one ConfigError line."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError([f"{path}: no such file"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError([f"{path}: cannot read: {exc}"]) from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        loc = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError([f"{path}: not valid YAML{loc}: {problem}"]) from None
+
+
+def load_aircraft_config(name_or_path: str | Path) -> AircraftConfig:
+    """Load and validate an aircraft file; raise ConfigError listing every problem."""
+    path = resolve_aircraft_path(name_or_path)
+    data = read_yaml(path)
+    errors: list[str] = []
+    cfg = load_section(AircraftConfig, data, str(path), errors)
+    if not errors:
+        try:
+            from .control.aero import load_polar
+            load_polar(cfg.aero, base_dir=path.parent)
+        except ConfigError as exc:
+            errors.extend(exc.messages)
+    if errors:
+        raise ConfigError(errors)
+    return cfg

@@ -1,0 +1,196 @@
+"""Bounded weighted least-squares control allocation, for 2 or 3 unknowns, on floats or batches.
+
+    minimise  |gamma * Wv (G du - v)|^2 + |Wu (du - du_pref)|^2   subject to  lo <= du <= hi
+
+``gamma`` multiplies the residual rows, so the objective weight of meeting v is gamma^2 (the
+original implementation's ``gamma_sq`` was this gamma: its name misled). With Wu > 0 the problem
+is strictly convex, so it has one solution even when G is rank deficient.
+
+Solver: a primal active-set method on the normal equations (Härkegård's WLS, restated). From the
+box midpoint with every control free, each iteration solves the free controls' equations exactly;
+a step that would leave the box stops at the first bound and fixes that control there; a feasible
+step is accepted and the fixed control with the most negative Lagrange multiplier is freed; it stops
+when every multiplier is non-negative (the KKT conditions hold). For n <= 3 this terminates in a
+few iterations and is exact to rounding. Every quantity is a separate float or (N,) array and the
+2x2/3x3 systems are solved in closed form, so one code path serves one aircraft and a batch.
+
+The original implementation's variant (feasibility slack 1.0 in radians, at most 10 iterations,
+freeing every negative multiplier at once) is available through the arguments, as a reproduction
+aid only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+from .backend import NUMPY
+
+Matrix = Sequence[Sequence[Any]]
+EXACT_MAX_ITERATIONS = 40
+ANCHOR_FEASIBILITY_TOL = 1.0
+ANCHOR_MAX_ITERATIONS = 10
+MULTIPLIER_RTOL = 1e-12
+
+
+@dataclass
+class WlsSolution:
+    """du, each control's bound status (-1 lower, +1 upper, 0 free), iterations, KKT reached."""
+
+    du: list[Any]
+    status: list[Any]
+    iterations: int
+    converged: Any
+
+
+def normal_equations(G: Matrix, v: Sequence[Any], wv: Sequence[float], wu: Sequence[float],
+                     gamma: float, du_pref: Sequence[Any]) -> tuple[list[list[Any]], list[Any]]:
+    """H = A'A and f = A'b for A = [gamma Wv G; Wu], b = [gamma Wv v; Wu du_pref]."""
+    m, n = len(G), len(G[0])
+    rw = [(gamma * wv[k]) ** 2 for k in range(m)]
+    H: list[list[Any]] = [[None] * n for _ in range(n)]
+    f: list[Any] = [None] * n
+    for i in range(n):
+        for j in range(i, n):
+            h = rw[0] * G[0][i] * G[0][j]
+            for k in range(1, m):
+                h = h + rw[k] * G[k][i] * G[k][j]
+            if i == j:
+                h = h + wu[i] * wu[i]
+            H[i][j] = h
+            H[j][i] = h
+        acc = rw[0] * G[0][i] * v[0]
+        for k in range(1, m):
+            acc = acc + rw[k] * G[k][i] * v[k]
+        f[i] = acc + wu[i] * wu[i] * du_pref[i]
+    return H, f
+
+
+def _masked_solve(H: list[list[Any]], r: list[Any], free: list[Any], xp: Any) -> list[Any]:
+    """p with H_FF p_F = r_F on the free controls and p = 0 on the fixed ones (closed form)."""
+    n = len(r)
+    if n == 2:
+        a = xp.where(free[0], H[0][0], 1.0)
+        d = xp.where(free[1], H[1][1], 1.0)
+        b = xp.where(free[0] & free[1], H[0][1], 0.0)
+        r0 = xp.where(free[0], r[0], 0.0)
+        r1 = xp.where(free[1], r[1], 0.0)
+        det = a * d - b * b
+        return [(d * r0 - b * r1) / det, (a * r1 - b * r0) / det]
+    a = xp.where(free[0], H[0][0], 1.0)
+    e = xp.where(free[1], H[1][1], 1.0)
+    i_ = xp.where(free[2], H[2][2], 1.0)
+    b = xp.where(free[0] & free[1], H[0][1], 0.0)
+    c = xp.where(free[0] & free[2], H[0][2], 0.0)
+    f = xp.where(free[1] & free[2], H[1][2], 0.0)
+    r0 = xp.where(free[0], r[0], 0.0)
+    r1 = xp.where(free[1], r[1], 0.0)
+    r2 = xp.where(free[2], r[2], 0.0)
+    A00 = e * i_ - f * f
+    A01 = c * f - b * i_
+    A02 = b * f - c * e
+    A11 = a * i_ - c * c
+    A12 = b * c - a * f
+    A22 = a * e - b * b
+    det = a * A00 + b * A01 + c * A02
+    return [(A00 * r0 + A01 * r1 + A02 * r2) / det,
+            (A01 * r0 + A11 * r1 + A12 * r2) / det,
+            (A02 * r0 + A12 * r1 + A22 * r2) / det]
+
+
+def _first_min(values: list[Any], xp: Any) -> list[Any]:
+    """One-hot flags of the first smallest entry."""
+    n = len(values)
+    flags = []
+    for i in range(n):
+        is_min = True
+        for j in range(n):
+            if j < i:
+                is_min = is_min & (values[i] < values[j])
+            elif j > i:
+                is_min = is_min & (values[i] <= values[j])
+        flags.append(is_min)
+    return flags
+
+
+def solve_box_qp(H: list[list[Any]], f: list[Any], lo: list[Any], hi: list[Any], xp: Any = NUMPY, *,
+                 feasibility_tol: float = 0.0, max_iterations: int = EXACT_MAX_ITERATIONS,
+                 free_all_negative: bool = False) -> WlsSolution:
+    """Minimise 0.5 x'Hx - f'x subject to lo <= x <= hi (H symmetric positive definite)."""
+    n = len(f)
+    x = [0.5 * (lo[i] + hi[i]) for i in range(n)]
+    status: list[Any] = [xp.int_zeros(x[0]) for _ in range(n)]
+    done: Any = xp.falses(x[0])
+    inf = float("inf")
+    iterations = 0
+    for iterations in range(1, max_iterations + 1):
+        g = [sum_row(H[i], x) - f[i] for i in range(n)]
+        free = [status[i] == 0 for i in range(n)]
+        p = _masked_solve(H, [-g[i] for i in range(n)], free, xp)
+        xt = [x[i] + p[i] for i in range(n)]
+        below = [free[i] & (xt[i] < lo[i] - feasibility_tol) for i in range(n)]
+        above = [free[i] & (xt[i] > hi[i] + feasibility_tol) for i in range(n)]
+        infeasible = below[0] | above[0]
+        for i in range(1, n):
+            infeasible = infeasible | below[i] | above[i]
+
+        # Infeasible step: go as far as the first bound, fix that control there.
+        frac = [xp.where(below[i], (lo[i] - x[i]) / xp.where(below[i], p[i], 1.0),
+                         xp.where(above[i], (hi[i] - x[i]) / xp.where(above[i], p[i], 1.0), inf))
+                for i in range(n)]
+        frac = [xp.clip(fr, 0.0, 1.0) for fr in frac]
+        blocking = _first_min(frac, xp)
+        step = frac[0]
+        for i in range(1, n):
+            step = xp.minimum(step, frac[i])
+        x_block = [xp.where(blocking[i], xp.where(below[i], lo[i], hi[i]), x[i] + step * p[i])
+                   for i in range(n)]
+        s_block = [xp.where(blocking[i], xp.where(below[i], -1, 1), status[i]) for i in range(n)]
+
+        # Feasible step: accept it; free the fixed control whose multiplier is most negative.
+        g_new = [g[i] + sum_row(H[i], p) for i in range(n)]
+        lam = [xp.where(status[i] < 0, g_new[i], xp.where(status[i] > 0, -g_new[i], inf)) for i in range(n)]
+        tol = [MULTIPLIER_RTOL * (1.0 + xp.abs(f[i]) + abs_row(H[i], xt, xp)) for i in range(n)]
+        negative = [lam[i] < -tol[i] for i in range(n)]
+        optimal = xp.logical_not(negative[0])
+        for i in range(1, n):
+            optimal = optimal & xp.logical_not(negative[i])
+        release = negative if free_all_negative else [
+            fl & ng for fl, ng in zip(_first_min(lam, xp), negative)]
+        s_free = [xp.where(release[i], 0, status[i]) for i in range(n)]
+
+        active = xp.logical_not(done)
+        take_block = active & infeasible
+        take_step = active & xp.logical_not(infeasible)
+        x = [xp.where(take_block, x_block[i], xp.where(take_step, xt[i], x[i])) for i in range(n)]
+        status = [xp.where(take_block, s_block[i], xp.where(take_step, s_free[i], status[i]))
+                  for i in range(n)]
+        done = done | (take_step & optimal)
+        if xp.all(done):
+            break
+    return WlsSolution(x, status, iterations, done)
+
+
+def sum_row(row: Sequence[Any], x: Sequence[Any]) -> Any:
+    acc = row[0] * x[0]
+    for j in range(1, len(x)):
+        acc = acc + row[j] * x[j]
+    return acc
+
+
+def abs_row(row: Sequence[Any], x: Sequence[Any], xp: Any) -> Any:
+    acc = xp.abs(row[0] * x[0])
+    for j in range(1, len(x)):
+        acc = acc + xp.abs(row[j] * x[j])
+    return acc
+
+
+def solve_wls(G: Matrix, v: Sequence[Any], wv: Sequence[float], wu: Sequence[float], gamma: float,
+              du_pref: Sequence[Any], lo: Sequence[Any], hi: Sequence[Any], xp: Any = NUMPY, *,
+              anchor: bool = False) -> WlsSolution:
+    """The allocation problem of the module docstring; ``anchor`` selects the original's solver."""
+    H, f = normal_equations(G, v, wv, wu, gamma, du_pref)
+    if anchor:
+        return solve_box_qp(H, f, list(lo), list(hi), xp, feasibility_tol=ANCHOR_FEASIBILITY_TOL,
+                            max_iterations=ANCHOR_MAX_ITERATIONS, free_all_negative=True)
+    return solve_box_qp(H, f, list(lo), list(hi), xp)

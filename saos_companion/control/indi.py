@@ -1,0 +1,308 @@
+"""The SAOS INDI outer loop (paper §III, DESIGN.md §4): one class for one aircraft or a batch.
+
+Per step, at the configured rate:
+1. position error -> speed setpoint -> acceleration setpoint, per NED axis, with bounds;
+2. the measured NED acceleration, attitude (ZXY), thrust state, AoA and airspeed through the same
+   Butterworth low-pass;
+3. v = a_sp - a_filt; G = G_T + G_L + G_D at the filtered state, lift and drag from the AoA polar
+   (AOS-E) or from pitch (BASE);
+4. bounded WLS over du = [roll, pitch, thrust] with the bank, pitch, AoA pitch and thrust bounds;
+5. if switching is on and the full solution pins thrust at zero, the reduced 2x2 problem (yz or xy)
+   with thrust held at zero;
+6. command = filtered state + du, as ZXY angles, a MAVLink quaternion and a normalised throttle.
+
+``SaosController(cfg)`` runs one aircraft on Python floats; ``SaosController(cfg, batch_size=N)``
+runs N aircraft on (N,) arrays with the same code (``backend``). Presets can differ per aircraft
+in a batch (the sweep flies all six side by side) and change at any step (in-flight switching).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..config import AircraftConfig
+from .aero import aero_model
+from .allocation import solve_wls
+from .backend import NUMPY, SCALAR
+from .effectiveness import effectiveness, rotate_rows_to_heading
+from .filters import LowPassBank, butterworth_lowpass
+from .frames import quat_from_zxy, zxy_from_quat
+from .presets import FeatureFlags, preset_flags
+
+Vec3 = Sequence[Any]
+
+MODE_FULL, MODE_REDUCED_YZ, MODE_REDUCED_XY = 0, 1, 2
+MODE_NAMES = {MODE_FULL: "full", MODE_REDUCED_YZ: "reduced-yz", MODE_REDUCED_XY: "reduced-xy"}
+
+
+@dataclass
+class ControllerInput:
+    """One step of measurements; each entry a float (one aircraft) or an (N,) array (batch)."""
+
+    position_ned_m: Vec3
+    velocity_ned_mps: Vec3
+    accel_ned_mps2: Vec3      # kinematic acceleration (gravity removed): ~0 in steady flight
+    attitude_q: Sequence[Any]  # (w, x, y, z), body orientation in NED
+    airspeed_mps: Any
+    aoa_rad: Any
+    aoa_valid: Any = True      # False when the vane has no reading (the runtime decides)
+
+
+@dataclass
+class Reference:
+    """Where to hover and which way to face (into the wind)."""
+
+    position_ned_m: Vec3
+    heading_rad: Any = 0.0
+
+
+@dataclass
+class StepRecord:
+    """Controller internals of one step, for logging and analysis."""
+
+    position_error_m: list[Any]
+    speed_sp_mps: list[Any]
+    accel_sp_mps2: list[Any]
+    accel_filt_mps2: list[Any]
+    v_mps2: list[Any]             # acceleration increment demanded, in the allocation frame
+    G: list[list[Any]]            # full effectiveness, in the allocation frame
+    du: list[Any]                 # applied increment: roll [rad], pitch [rad], thrust [m/s^2]
+    du_full: list[Any]            # the full problem's solution
+    mode: Any                     # MODE_FULL / MODE_REDUCED_YZ / MODE_REDUCED_XY
+    thrust_pinned: Any            # full solution had thrust at its lower bound
+    aoa_limit_active: Any         # the AoA pitch limit was the tighter upper pitch bound
+    roll_filt_rad: Any
+    pitch_filt_rad: Any
+    thrust_filt_mps2: Any
+    aoa_used_rad: Any
+    airspeed_used_mps: Any
+    lift_mps2: Any
+    lift_slope_mps2: Any
+    drag_slope_mps2: Any
+    wls_iterations: int
+    wls_converged: Any
+
+
+@dataclass
+class ControllerOutput:
+    """The setpoint to send (SET_ATTITUDE_TARGET type_mask 7) and what led to it."""
+
+    roll_rad: Any                 # ZXY Euler angles of the commanded attitude
+    pitch_rad: Any
+    yaw_rad: Any
+    throttle: Any                 # normalised 0..1
+    q: tuple[Any, Any, Any, Any]  # (w, x, y, z), body orientation in NED
+    valid: Any                    # False: inputs or result not finite; do not send
+    record: StepRecord
+
+
+def _flag_value(flag: bool, mask: Any, current: Any, batch: bool) -> Any:
+    if not batch:
+        return flag
+    return np.where(mask, flag, current)
+
+
+class SaosController:
+    """The outer loop with its filter and motor-model state."""
+
+    def __init__(self, config: AircraftConfig, batch_size: int | None = None,
+                 preset: str | None = None, base_dir: Any = None):
+        self.config = config
+        self.p = config.controller
+        self.batch = batch_size is not None
+        self.n = batch_size if self.batch else 1
+        self.xp = NUMPY if self.batch else SCALAR
+        self.aero = aero_model(config.aero, base_dir)
+        self.dt = self.p.period_s
+        self.filter_coeffs = butterworth_lowpass(self.p.filter_cutoff_hz, self.p.rate_hz)
+        self.motor_alpha = 1.0 - math.exp(-config.airframe.motor_bandwidth_radps * self.dt)
+        res = self.p.research
+        mass = 1.0 if res.anchor_unit_mass else config.airframe.mass_kg
+        self.q_over_m = config.airframe.dynamic_pressure_coefficient / mass
+        self.thrust_max = config.airframe.thrust_max_specific_mps2
+        self.flags: dict[str, Any] = {}
+        self.set_preset(preset or self.p.preset)
+        self.use_xy: Any = self._full(self.p.switching.reduced_axes == "xy")
+        self.bank: LowPassBank | None = None
+        self.motor: Any = self._full(0.0)
+        self.reduced_prev: Any = self._full(False)
+        self.reduced_time_s: Any = self._full(0.0)
+        self.last_filtered: list[Any] = []
+
+    # --- configuration in flight -------------------------------------------------------------
+
+    def _full(self, value: Any) -> Any:
+        if not self.batch:
+            return value
+        return np.full(self.n, value)
+
+    def set_preset(self, name: str, rows: Any = None) -> None:
+        """Switch to a preset (all rows, or the rows selected by a boolean mask/index)."""
+        self.set_flags(preset_flags(name), rows)
+
+    def set_flags(self, flags: FeatureFlags, rows: Any = None) -> None:
+        mask = True
+        if self.batch and rows is not None:
+            mask = np.zeros(self.n, dtype=bool)
+            mask[rows] = True
+        for key in ("aoa_limit", "drag_term", "aoa_effectiveness", "switching"):
+            current = self.flags.get(key, self._full(False))
+            self.flags[key] = _flag_value(getattr(flags, key), mask, current, self.batch)
+
+    def set_reduced_axes(self, axes: str | Sequence[str]) -> None:
+        """'yz' or 'xy' for all rows, or one entry per row of a batch."""
+        if isinstance(axes, str):
+            if axes not in ("yz", "xy"):
+                raise ValueError(f"reduced axes must be 'yz' or 'xy', got {axes!r}")
+            self.use_xy = self._full(axes == "xy")
+        else:
+            if not self.batch or len(axes) != self.n:
+                raise ValueError("per-row reduced axes need a batch with one entry per row")
+            self.use_xy = np.array([a == "xy" for a in axes])
+
+    # --- state -------------------------------------------------------------------------------
+
+    def reset(self, inp: ControllerInput, throttle: Any = 0.0) -> None:
+        """Start the filters in steady state at the current measurements (on engaging)."""
+        xp = self.xp
+        phi, theta, _ = zxy_from_quat(*inp.attitude_q, xp=xp)
+        aoa = xp.where(inp.aoa_valid, inp.aoa_rad, theta)
+        self.motor = xp.as_value(throttle) if self.batch else float(throttle)
+        if self.batch:
+            self.motor = self.motor + np.zeros(self.n)
+        values = [*inp.accel_ned_mps2, phi, theta, self.motor, aoa, inp.airspeed_mps]
+        values = [xp.as_value(v) + (np.zeros(self.n) if self.batch else 0.0) for v in values]
+        self.bank = LowPassBank(self.filter_coeffs, values)
+        self.last_filtered = list(values)
+        self.reduced_prev = self._full(False)
+        self.reduced_time_s = self._full(0.0)
+
+    # --- the step ----------------------------------------------------------------------------
+
+    def step(self, inp: ControllerInput, ref: Reference) -> ControllerOutput:
+        xp, p, fl = self.xp, self.p, self.flags
+        if self.bank is None:
+            self.reset(inp)
+        assert self.bank is not None
+        g = p.gravity_mps2
+        phi_m, theta_m, psi = zxy_from_quat(*inp.attitude_q, xp=xp)
+
+        # Inputs that are not finite must not enter the filter state: hold the last output there
+        # and mark the step invalid.
+        required = [*inp.position_ned_m, *inp.velocity_ned_mps, *inp.accel_ned_mps2, phi_m, theta_m,
+                    psi, inp.airspeed_mps]
+        ok = xp.isfinite(required[0])
+        for value in required[1:]:
+            ok = ok & xp.isfinite(value)
+        vane_reading = inp.aoa_valid & xp.isfinite(inp.aoa_rad)
+        raw = [*inp.accel_ned_mps2, phi_m, theta_m, self.motor, inp.aoa_rad, inp.airspeed_mps]
+        last = self.last_filtered
+        raw[6] = xp.where(vane_reading, raw[6], last[6])
+        raw = [xp.where(ok, raw[i], last[i]) for i in range(8)]
+        filt = self.bank.update(raw)
+        self.last_filtered = filt
+        an_f, ae_f, ad_f, phi_f, th_f, thr_f, aoa_f, v_f = filt
+        thrust_f = thr_f * self.thrust_max
+
+        # 1. position -> speed -> acceleration setpoints (per NED axis)
+        kp, kv = p.position_gain_per_s, p.speed_gain_per_s
+        err = [ref.position_ned_m[i] - inp.position_ned_m[i] for i in range(3)]
+        vsp = [kp[0] * err[0], kp[1] * err[1],
+               xp.clip(kp[2] * err[2], -p.climb_speed_max_mps, p.descent_speed_max_mps)]
+        asp = [kv[i] * (vsp[i] - inp.velocity_ned_mps[i]) for i in range(3)]
+        a_h_max = p.accel_horizontal_base_mps2 + p.accel_horizontal_per_airspeed_mps2 * (
+            v_f / p.cruise_airspeed_mps)
+        a_h = xp.sqrt(asp[0] * asp[0] + asp[1] * asp[1])
+        shrink = xp.where(a_h > a_h_max, a_h_max / xp.maximum(a_h, 1e-12), 1.0)
+        asp = [asp[0] * shrink, asp[1] * shrink, xp.clip(asp[2], -p.accel_up_max_mps2,
+                                                         p.accel_down_max_mps2)]
+        eh, ev = p.accel_error_horizontal_max_mps2, p.accel_error_vertical_max_mps2
+        v = [xp.clip(asp[0] - an_f, -eh, eh), xp.clip(asp[1] - ae_f, -eh, eh),
+             xp.clip(asp[2] - ad_f, -ev, ev)]
+
+        # 3. lift and drag terms: AoA polar (AOS-E) or pitch model (BASE); the vane below its
+        # minimum airspeed is replaced by pitch and the model airspeed floored there.
+        vane_ok = vane_reading & (v_f >= p.vane_min_airspeed_mps)
+        alpha = xp.where(vane_ok, aoa_f, th_f)
+        aoa_eff = fl["aoa_effectiveness"]
+        alpha_model = xp.clip(xp.where(aoa_eff, alpha, th_f), p.aoa_model_min_rad, p.aoa_model_max_rad)
+        airspeed = xp.maximum(v_f, p.vane_min_airspeed_mps)
+        qv2 = self.q_over_m * airspeed * airspeed
+        cl, dcl = self.aero.lift(alpha_model, xp)
+        _, dcd = self.aero.drag(alpha_model, xp)
+        lift = xp.where(aoa_eff, -qv2 * cl, -g * xp.cos(th_f))
+        lift_slope = xp.where(aoa_eff, -qv2 * dcl, -qv2 * self.config.aero.pitch_lift_slope_per_rad)
+        drag_slope = xp.where(fl["drag_term"], -qv2 * dcd, 0.0)
+        res = p.research
+        thrust_in_g = g * xp.sin(th_f) if res.anchor_thrust_from_pitch else thrust_f
+        G = effectiveness(phi_f, th_f, psi, thrust_in_g, lift, lift_slope, drag_slope, xp)
+        if res.allocation_frame == "heading":
+            G, v = rotate_rows_to_heading(G, v, psi, xp)
+
+        # 4. bounds and preferences of du = [roll, pitch, thrust]
+        lo_phi, hi_phi = -p.max_bank_rad - phi_f, p.max_bank_rad - phi_f
+        lo_th = p.pitch_min_rad - th_f
+        hi_th_static = p.pitch_max_rad - th_f
+        hi_th_aoa = p.critical_aoa_rad - alpha
+        aoa_lim = fl["aoa_limit"] & vane_ok & (v_f > p.aoa_limit_min_airspeed_mps)
+        aoa_limit_active = aoa_lim & (hi_th_aoa < hi_th_static)
+        hi_th = xp.maximum(xp.where(aoa_limit_active, hi_th_aoa, hi_th_static), lo_th)
+        if res.anchor_thrust_bounds:
+            full_scale = res.anchor_motor_full_scale
+            lo_t, hi_t = -thr_f * full_scale, (1.0 - thr_f) * full_scale
+        else:
+            lo_t, hi_t = -thrust_f, self.thrust_max - thrust_f
+        lo, hi = [lo_phi, lo_th, lo_t], [hi_phi, hi_th, hi_t]
+        pref = [-phi_f, -th_f, lo_t]
+        w = p.wls
+        full = solve_wls(G, v, w.wv, w.wu, w.gamma, pref, lo, hi, xp, anchor=res.anchor_active_set)
+        pinned = full.status[2] == -1
+
+        # 5. switching: reduced 2-axis problem with thrust held at zero
+        sw = p.switching
+        thrust_cmd_full = thrust_f + full.du[2]
+        stay = self.reduced_prev & (((sw.release_margin_mps2 > 0.0) & (thrust_cmd_full < sw.release_margin_mps2))
+                                    | (self.reduced_time_s < sw.min_hold_s))
+        reduced = fl["switching"] & (pinned | stay)
+        du = list(full.du)
+        mode: Any = xp.where(reduced, 0, 0)
+        iterations = full.iterations
+        if xp.any(reduced):
+            du_t_zero = -thrust_f
+            use_xy = self.use_xy
+            rows_a = [xp.where(use_xy, G[0][j], G[1][j]) for j in range(3)]
+            rows_b = [xp.where(use_xy, G[1][j], G[2][j]) for j in range(3)]
+            va = xp.where(use_xy, v[0], v[1]) - rows_a[2] * du_t_zero
+            vb = xp.where(use_xy, v[1], v[2]) - rows_b[2] * du_t_zero
+            red = solve_wls([[rows_a[0], rows_a[1]], [rows_b[0], rows_b[1]]], [va, vb], w.reduced_wv,
+                            w.reduced_wu, w.gamma, pref[:2], lo[:2], hi[:2], xp,
+                            anchor=res.anchor_active_set)
+            du = [xp.where(reduced, red.du[0], du[0]), xp.where(reduced, red.du[1], du[1]),
+                  xp.where(reduced, du_t_zero, du[2])]
+            mode = xp.where(reduced, xp.where(use_xy, MODE_REDUCED_XY, MODE_REDUCED_YZ), MODE_FULL)
+            iterations += red.iterations
+        self.reduced_time_s = xp.where(reduced, self.reduced_time_s + self.dt, 0.0)
+        self.reduced_prev = reduced
+
+        # 6. commands
+        roll = xp.clip(phi_f + du[0], -p.max_bank_rad, p.max_bank_rad)
+        pitch = xp.clip(th_f + du[1], p.pitch_min_rad, p.pitch_max_rad)
+        yaw = ref.heading_rad
+        throttle = xp.clip((thrust_f + du[2]) / self.thrust_max, 0.0, 1.0)
+        q = quat_from_zxy(roll, pitch, yaw, xp)
+        valid = ok & xp.isfinite(throttle) & xp.isfinite(q[0]) & xp.isfinite(q[1]) & \
+            xp.isfinite(q[2]) & xp.isfinite(q[3])
+        self.motor = xp.where(valid, self.motor + self.motor_alpha * (throttle - self.motor), self.motor)
+
+        record = StepRecord(
+            position_error_m=err, speed_sp_mps=vsp, accel_sp_mps2=asp, accel_filt_mps2=[an_f, ae_f, ad_f],
+            v_mps2=v, G=G, du=du, du_full=full.du, mode=mode, thrust_pinned=pinned,
+            aoa_limit_active=aoa_limit_active, roll_filt_rad=phi_f, pitch_filt_rad=th_f,
+            thrust_filt_mps2=thrust_f, aoa_used_rad=alpha_model, airspeed_used_mps=airspeed,
+            lift_mps2=lift, lift_slope_mps2=lift_slope, drag_slope_mps2=drag_slope,
+            wls_iterations=iterations, wls_converged=full.converged)
+        return ControllerOutput(roll, pitch, yaw, throttle, q, valid, record)

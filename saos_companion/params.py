@@ -1,0 +1,206 @@
+"""Declare tunables once; derive loading, validation, `saos config check` output and docs from it.
+
+A tunable is a dataclass field created with :func:`param`. Its metadata (:class:`Spec`) says what it
+means, its SI unit, its range and, for angles, that users write it in degrees. The loader in this
+module walks nested dataclasses, so a whole configuration file is one tree of typed sections — the
+way PX4 declares module parameters in YAML next to the code that uses them.
+
+Angles are stored in radians in fields whose name ends in ``_rad``. If the field is declared with
+``deg=True`` a YAML file may give either ``<name>_rad`` or ``<name>_deg`` (converted on load).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any, Iterator
+
+
+@dataclass(frozen=True)
+class Spec:
+    """What a tunable means and which values it accepts (ranges in the stored SI unit)."""
+
+    doc: str
+    unit: str = "-"
+    min: float | None = None
+    max: float | None = None
+    choices: tuple[str, ...] | None = None
+    deg: bool = False  # users may write it in degrees (field name ends in _rad)
+    min_exclusive: bool = False
+
+
+def param(default: Any, doc: str, unit: str = "-", *, min: float | None = None,
+          max: float | None = None, choices: tuple[str, ...] | None = None,
+          deg: bool = False, min_exclusive: bool = False) -> Any:
+    """A declared tunable: the dataclass field plus its :class:`Spec`."""
+    spec = Spec(doc=doc, unit=unit, min=min, max=max, choices=choices, deg=deg,
+                min_exclusive=min_exclusive)
+    return field(default=default, metadata={"spec": spec})
+
+
+def section(cls: type) -> Any:
+    """A nested section (another dataclass of tunables) with all-default values."""
+    return field(default_factory=cls)
+
+
+class ConfigError(Exception):
+    """One or more configuration problems; each message is one line naming file and key."""
+
+    def __init__(self, messages: list[str]):
+        super().__init__("\n".join(messages))
+        self.messages = messages
+
+
+def _is_section(tp: Any) -> bool:
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
+
+
+def _yaml_names(f: dataclasses.Field) -> list[str]:
+    spec: Spec | None = f.metadata.get("spec")
+    if spec is not None and spec.deg and f.name.endswith("_rad"):
+        return [f.name, f.name[:-4] + "_deg"]
+    return [f.name]
+
+
+def _fmt_range(spec: Spec, to_user: float) -> str:
+    lo = "-inf" if spec.min is None else f"{spec.min * to_user:g}"
+    hi = "inf" if spec.max is None else f"{spec.max * to_user:g}"
+    return f"[{lo}, {hi}]"
+
+
+def _check_number(value: Any, spec: Spec, scale: float, want_int: bool) -> tuple[float | None, str | None]:
+    """Convert one YAML scalar to a stored number, or say why it is not acceptable."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None, f"expected a number, got {value!r}"
+    if want_int and not isinstance(value, int):
+        return None, f"expected an integer, got {value!r}"
+    if not math.isfinite(value):
+        return None, f"expected a finite number, got {value!r}"
+    stored = value * scale if not want_int else value
+    to_user = 1.0 / scale
+    if spec.min is not None and (stored < spec.min or (spec.min_exclusive and stored <= spec.min)):
+        return None, f"{value!r} is out of range {_fmt_range(spec, to_user)}"
+    if spec.max is not None and stored > spec.max:
+        return None, f"{value!r} is out of range {_fmt_range(spec, to_user)}"
+    return stored, None
+
+
+def _convert(value: Any, tp: Any, spec: Spec, scale: float) -> tuple[Any, str | None]:
+    origin = typing.get_origin(tp)
+    if tp is bool:
+        if not isinstance(value, bool):
+            return None, f"expected true or false, got {value!r}"
+        return value, None
+    if tp is str:
+        if not isinstance(value, str):
+            return None, f"expected a string, got {value!r}"
+        if spec.choices is not None and value not in spec.choices:
+            return None, f"expected one of {', '.join(spec.choices)}, got {value!r}"
+        return value, None
+    if tp is float or tp is int:
+        return _check_number(value, spec, scale, want_int=tp is int)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)) or len(value) != len(args):
+            return None, f"expected a list of {len(args)} numbers, got {value!r}"
+        out = []
+        for i, item in enumerate(value):
+            num, err = _check_number(item, spec, scale, want_int=args[i] is int)
+            if err:
+                return None, f"item {i}: {err}"
+            out.append(num)
+        return tuple(out), None
+    raise TypeError(f"unsupported parameter type {tp!r}")  # a declaration bug, not user input
+
+
+def load_section(cls: type, data: Any, where: str, errors: list[str], prefix: str = "") -> Any:
+    """Build ``cls`` from a YAML mapping; append one line per problem to ``errors``.
+
+    ``where`` is the file name used in messages; ``prefix`` the dotted key of this section.
+    Returns an instance built from what was valid (defaults elsewhere) so that all errors of a
+    file are reported in one pass.
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        errors.append(f"{where}: {prefix or '<top>'}: expected a mapping, got {type(data).__name__}")
+        return cls()
+    hints = typing.get_type_hints(cls)
+    kwargs: dict[str, Any] = {}
+    known: set[str] = set()
+    for f in dataclasses.fields(cls):
+        names = _yaml_names(f)
+        known.update(names)
+        key = f"{prefix}{f.name}"
+        tp = hints[f.name]
+        present = [n for n in names if n in data]
+        if _is_section(tp):
+            kwargs[f.name] = load_section(tp, data.get(f.name), where, errors, key + ".")
+            continue
+        if not present:
+            continue
+        if len(present) > 1:
+            errors.append(f"{where}: {prefix}{present[0]}: given twice (also as {present[1]})")
+            continue
+        name = present[0]
+        spec: Spec = f.metadata["spec"]
+        scale = math.pi / 180.0 if name.endswith("_deg") else 1.0
+        value, err = _convert(data[name], tp, spec, scale)
+        if err:
+            errors.append(f"{where}: {prefix}{name}: {err}")
+        else:
+            kwargs[f.name] = value
+    for unknown in sorted(set(data) - known, key=str):
+        close = difflib.get_close_matches(str(unknown), sorted(known), n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        errors.append(f"{where}: {prefix}{unknown}: unknown key{hint}")
+    obj = cls(**kwargs)
+    check = getattr(obj, "check", None)
+    if check is not None:
+        for key, message in check():
+            errors.append(f"{where}: {prefix}{key}: {message}")
+    return obj
+
+
+@dataclass(frozen=True)
+class Row:
+    """One resolved tunable, for printing and documentation."""
+
+    key: str
+    value: Any
+    unit: str
+    doc: str
+
+
+def _user_value(value: Any, spec: Spec) -> tuple[Any, str]:
+    if spec.deg:
+        conv = (lambda v: round(math.degrees(v), 6))
+        shown = tuple(conv(v) for v in value) if isinstance(value, tuple) else conv(value)
+        return shown, "deg"
+    return value, spec.unit
+
+
+def rows(obj: Any, prefix: str = "") -> Iterator[Row]:
+    """Every tunable of a configuration tree with its value in the user's unit."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            yield from rows(value, f"{prefix}{f.name}.")
+            continue
+        spec: Spec = f.metadata["spec"]
+        shown, unit = _user_value(value, spec)
+        name = f.name[:-4] + "_deg" if spec.deg and f.name.endswith("_rad") else f.name
+        yield Row(f"{prefix}{name}", shown, unit, spec.doc)
+
+
+def declarations(cls: type, prefix: str = "") -> Iterator[tuple[str, Spec, Any]]:
+    """Every declared tunable of a section class: dotted key, spec, default (for docs)."""
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if _is_section(hints[f.name]):
+            yield from declarations(hints[f.name], f"{prefix}{f.name}.")
+        else:
+            yield f"{prefix}{f.name}", f.metadata["spec"], f.default
