@@ -72,6 +72,9 @@ class StepRecord:
     G: list[list[Any]]            # full effectiveness, in the allocation frame
     du: list[Any]                 # applied increment: roll [rad], pitch [rad], thrust [m/s^2]
     du_full: list[Any]            # the full problem's solution
+    du_lo: list[Any]              # bounds of the full problem
+    du_hi: list[Any]
+    thrust_in_g_mps2: Any         # the thrust magnitude G_T was evaluated with
     mode: Any                     # MODE_FULL / MODE_REDUCED_YZ / MODE_REDUCED_XY
     thrust_pinned: Any            # full solution had thrust at its lower bound
     aoa_limit_active: Any         # the AoA pitch limit was the tighter upper pitch bound
@@ -300,7 +303,8 @@ class SaosController:
 
         record = StepRecord(
             position_error_m=err, speed_sp_mps=vsp, accel_sp_mps2=asp, accel_filt_mps2=[an_f, ae_f, ad_f],
-            v_mps2=v, G=G, du=du, du_full=full.du, mode=mode, thrust_pinned=pinned,
+            v_mps2=v, G=G, du=du, du_full=full.du, du_lo=lo, du_hi=hi, thrust_in_g_mps2=thrust_in_g,
+            mode=mode, thrust_pinned=pinned,
             aoa_limit_active=aoa_limit_active, roll_filt_rad=phi_f, pitch_filt_rad=th_f,
             thrust_filt_mps2=thrust_f, aoa_used_rad=alpha_model, airspeed_used_mps=airspeed,
             lift_mps2=lift, lift_slope_mps2=lift_slope, drag_slope_mps2=drag_slope,
