@@ -51,8 +51,12 @@ class PiecewiseCubic:
 
     @classmethod
     def from_ppoly(cls, pp: PPoly) -> "PiecewiseCubic":
+        x = np.asarray(pp.x, dtype=float)
         c = np.asarray(pp.c, dtype=float)
-        return cls(np.asarray(pp.x, dtype=float), c[0].copy(), c[1].copy(), c[2].copy(), c[3].copy())
+        keep = np.diff(x) > 0          # B-spline end knots repeat: drop the empty intervals
+        breaks = np.r_[x[:-1][keep], x[-1]]
+        c = c[:, keep]
+        return cls(breaks, c[0].copy(), c[1].copy(), c[2].copy(), c[3].copy())
 
     @functools.cached_property
     def lists(self) -> tuple[list[float], ...]:
