@@ -217,7 +217,7 @@ def load_aircraft_config(name_or_path: str | Path) -> AircraftConfig:
             from .control.aero import load_polar
             load_polar(cfg.aero, base_dir=path.parent)
         except ConfigError as exc:
-            errors.extend(exc.messages)
+            errors.extend(f"{path}: aero.polar: {message}" for message in exc.messages)
     if errors:
         raise ConfigError(errors)
     return cfg
