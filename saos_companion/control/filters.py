@@ -64,3 +64,12 @@ class LowPassBank:
             z2[i] = c.b2 * x - c.a2 * y
             out.append(y)
         return out
+
+    def snapshot(self) -> tuple[list[Any], list[Any]]:
+        return list(self.z1), list(self.z2)
+
+    def restore_where(self, keep_old: Any, snapshot: tuple[list[Any], list[Any]], xp: Any) -> None:
+        """Undo the last update on the rows where ``keep_old`` is true."""
+        old1, old2 = snapshot
+        self.z1 = [xp.where(keep_old, o, n) for o, n in zip(old1, self.z1)]
+        self.z2 = [xp.where(keep_old, o, n) for o, n in zip(old2, self.z2)]

@@ -36,6 +36,7 @@ from .presets import FeatureFlags, preset_flags
 Vec3 = Sequence[Any]
 
 MODE_FULL, MODE_REDUCED_YZ, MODE_REDUCED_XY = 0, 1, 2
+QUATERNION_NORM_TOL = 0.02   # |q|^2 further than this from 1 is not an attitude: the step is invalid
 MODE_NAMES = {MODE_FULL: "full", MODE_REDUCED_YZ: "reduced-yz", MODE_REDUCED_XY: "reduced-xy"}
 
 
@@ -194,19 +195,28 @@ class SaosController:
         g = p.gravity_mps2
         phi_m, theta_m, psi = zxy_from_quat(*inp.attitude_q, xp=xp)
 
-        # Inputs that are not finite must not enter the filter state: hold the last output there
-        # and mark the step invalid.
+        # Inputs that are not finite must not enter the filter state: those rows keep their state
+        # (and motor model) untouched and the step is marked invalid.
         required = [*inp.position_ned_m, *inp.velocity_ned_mps, *inp.accel_ned_mps2, phi_m, theta_m,
                     psi, inp.airspeed_mps]
         ok = xp.isfinite(required[0])
         for value in required[1:]:
             ok = ok & xp.isfinite(value)
+        qw, qx, qy, qz = inp.attitude_q
+        norm_sq = qw * qw + qx * qx + qy * qy + qz * qz
+        ok = ok & xp.isfinite(norm_sq) & (xp.abs(norm_sq - 1.0) < QUATERNION_NORM_TOL)
         vane_reading = inp.aoa_valid & xp.isfinite(inp.aoa_rad)
         raw = [*inp.accel_ned_mps2, phi_m, theta_m, self.motor, inp.aoa_rad, inp.airspeed_mps]
         last = self.last_filtered
         raw[6] = xp.where(vane_reading, raw[6], last[6])
-        raw = [xp.where(ok, raw[i], last[i]) for i in range(8)]
+        all_ok = xp.all(ok)
+        if not all_ok:
+            raw = [xp.where(ok, raw[i], last[i]) for i in range(8)]
+            snapshot = self.bank.snapshot()
         filt = self.bank.update(raw)
+        if not all_ok:
+            self.bank.restore_where(xp.logical_not(ok), snapshot, xp)
+            filt = [xp.where(ok, filt[i], last[i]) for i in range(8)]
         self.last_filtered = filt
         an_f, ae_f, ad_f, phi_f, th_f, thr_f, aoa_f, v_f = filt
         thrust_f = thr_f * self.thrust_max
@@ -288,8 +298,9 @@ class SaosController:
                   xp.where(reduced, du_t_zero, du[2])]
             mode = xp.where(reduced, xp.where(use_xy, MODE_REDUCED_XY, MODE_REDUCED_YZ), MODE_FULL)
             iterations += red.iterations
-        self.reduced_time_s = xp.where(reduced, self.reduced_time_s + self.dt, 0.0)
-        self.reduced_prev = reduced
+        self.reduced_time_s = xp.where(ok, xp.where(reduced, self.reduced_time_s + self.dt, 0.0),
+                                       self.reduced_time_s)
+        self.reduced_prev = xp.where(ok, reduced, self.reduced_prev)
 
         # 6. commands
         roll = xp.clip(phi_f + du[0], -p.max_bank_rad, p.max_bank_rad)

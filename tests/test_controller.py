@@ -1,0 +1,254 @@
+"""The INDI outer loop: batch = scalar, presets, research options, limits, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from saos_companion.config import load_aircraft_config
+from saos_companion.control.backend import SCALAR
+from saos_companion.control.effectiveness import effectiveness
+from saos_companion.control.frames import quat_from_zxy
+from saos_companion.control.indi import (MODE_FULL, MODE_REDUCED_XY, MODE_REDUCED_YZ, ControllerInput,
+                                         Reference, SaosController)
+from saos_companion.control.presets import PAPER_PRESETS, PRESETS
+
+CFG = load_aircraft_config("eclipson_c")
+
+
+def with_research(**changes):
+    c = CFG.controller
+    return dataclasses.replace(CFG, controller=dataclasses.replace(
+        c, research=dataclasses.replace(c.research, **changes)))
+
+
+def random_inputs(rng, n, steps):
+    """Smoothly varying hover-like measurements for n aircraft (arrays of shape (steps, n))."""
+    t = np.arange(steps)[:, None] / 100.0
+    ph = rng.uniform(0, 2 * np.pi, (8, n))
+    amp = rng.uniform(0.2, 1.0, (8, n))
+    wave = lambda i, s: s * amp[i] * np.sin(2 * np.pi * 0.3 * t + ph[i])
+    pos = [wave(0, 0.5), wave(1, 0.3), -2.0 + wave(2, 0.4)]
+    vel = [wave(3, 0.4), wave(4, 0.2), wave(5, 0.3)]
+    acc = [wave(6, 1.0), wave(7, 0.5), wave(2, 1.5)]
+    phi, theta = wave(1, 0.1), 0.05 + wave(3, 0.1)
+    q = quat_from_zxy(phi, theta, wave(5, 0.05))
+    airspeed = 9.0 + wave(0, 3.0)
+    aoa = 0.12 + wave(4, 0.12)
+    return pos, vel, acc, q, airspeed, aoa
+
+
+def make_input(data, k, row=None):
+    pos, vel, acc, q, airspeed, aoa = data
+    pick = (lambda a: float(a[k, row])) if row is not None else (lambda a: a[k])
+    return ControllerInput([pick(a) for a in pos], [pick(a) for a in vel], [pick(a) for a in acc],
+                           [pick(a) for a in q], pick(airspeed), pick(aoa),
+                           True if row is not None else np.ones(airspeed.shape[1], bool))
+
+
+def test_batch_and_one_aircraft_give_the_same_results():
+    rng = np.random.default_rng(11)
+    n, steps = 24, 150
+    data = random_inputs(rng, n, steps)
+    presets = [PAPER_PRESETS[i % 6] for i in range(n)]
+    axes = ["yz" if i % 12 < 6 else "xy" for i in range(n)]
+    batch = SaosController(CFG, batch_size=n)
+    for i, name in enumerate(presets):
+        batch.set_preset(name, rows=[i])
+    batch.set_reduced_axes(axes)
+    singles = []
+    for i in range(n):
+        c = SaosController(CFG, preset=presets[i])
+        c.set_reduced_axes(axes[i])
+        singles.append(c)
+    ref_b = Reference([np.zeros(n), np.zeros(n), np.full(n, -2.0)], np.zeros(n))
+    ref_1 = Reference([0.0, 0.0, -2.0], 0.0)
+    modes = set()
+    for k in range(steps):
+        out_b = batch.step(make_input(data, k), ref_b)
+        for i, c in enumerate(singles):
+            out_1 = c.step(make_input(data, k, i), ref_1)
+            assert out_1.record.mode == out_b.record.mode[i]
+            # Same code, different libm: math.sin and np.sin may differ in the last bit, and the
+            # allocation's normal equations (gamma^2 = 1e6) amplify that to ~1e-10 rad.
+            np.testing.assert_allclose([out_1.roll_rad, out_1.pitch_rad, out_1.throttle, *out_1.q],
+                                       [out_b.roll_rad[i], out_b.pitch_rad[i], out_b.throttle[i],
+                                        *[qq[i] for qq in out_b.q]], rtol=0, atol=1e-8)
+            modes.add(out_1.record.mode)
+    assert modes == {MODE_FULL, MODE_REDUCED_YZ, MODE_REDUCED_XY}, "the sequence must exercise every mode"
+
+
+def test_presets_are_the_papers_list():
+    table = {name: tuple(dataclasses.astuple(PRESETS[name])) for name in PAPER_PRESETS}
+    assert table == {"BASE": (False, False, False, False), "AOS-A": (True, False, False, False),
+                     "AOS-D": (False, True, False, False), "AOS-E": (False, False, True, False),
+                     "AOS-SW": (False, False, False, True), "AOS-E-SW": (True, True, True, True)}
+    assert PRESETS["SAOS"] == PRESETS["AOS-E-SW"]
+
+
+def hover_input(accel_down=-0.8, airspeed=10.0, aoa=0.12, theta=0.03, psi=0.0, x=0.2):
+    q = quat_from_zxy(0.01, theta, psi, SCALAR)
+    return ControllerInput((x, -0.1, -2.1), (0.1, 0.05, 0.0), (0.3, 0.0, accel_down), q, airspeed, aoa, True)
+
+
+def settled_step(cfg, inp, preset="SAOS", ref=None, steps=50, throttle=0.0):
+    c = SaosController(cfg, preset=preset)
+    c.reset(inp, throttle=throttle)
+    ref = ref or Reference((0.0, 0.0, -2.0), 0.0)
+    for _ in range(steps):
+        out = c.step(inp, ref)
+    return out
+
+
+def test_heading_frame_rotates_the_allocation_rows_only():
+    inp = hover_input(psi=0.4)
+    ned = settled_step(CFG, inp).record
+    head = settled_step(with_research(allocation_frame="heading"), inp).record
+    c, s = math.cos(0.4), math.sin(0.4)
+    G = np.array(ned.G)
+    Rt = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+    np.testing.assert_allclose(np.array(head.G), Rt @ G, atol=1e-12)
+    np.testing.assert_allclose(head.v_mps2, Rt @ np.array(ned.v_mps2), atol=1e-12)
+    # facing north, the two frames are the same
+    a = settled_step(CFG, hover_input(psi=0.0))
+    b = settled_step(with_research(allocation_frame="heading"), hover_input(psi=0.0))
+    assert (a.roll_rad, a.pitch_rad, a.throttle) == pytest.approx((b.roll_rad, b.pitch_rad, b.throttle), abs=1e-12)
+
+
+def test_anchor_thrust_bounds_are_in_motor_units():
+    inp = hover_input(accel_down=0.5)
+    clean = settled_step(CFG, inp, throttle=0.2).record
+    anchor = settled_step(with_research(anchor_thrust_bounds=True), inp, throttle=0.2).record
+    thr = anchor.thrust_filt_mps2 / CFG.airframe.thrust_max_specific_mps2
+    assert anchor.du_lo[2] == pytest.approx(-thr * 9600) and anchor.du_hi[2] == pytest.approx((1 - thr) * 9600)
+    assert clean.du_lo[2] == pytest.approx(-clean.thrust_filt_mps2)
+    np.testing.assert_allclose(anchor.du_lo[:2], clean.du_lo[:2], atol=1e-6)
+    np.testing.assert_allclose(anchor.du_hi[:2], clean.du_hi[:2], atol=1e-6)
+    one = settled_step(with_research(anchor_thrust_bounds=True), inp, throttle=0.2, steps=1).record
+    ref = settled_step(CFG, inp, throttle=0.2, steps=1).record
+    assert one.G == ref.G and one.du_lo[:2] == ref.du_lo[:2]   # first step: same state, same G
+
+
+def test_anchor_active_set_only_changes_the_solver():
+    inp = hover_input(accel_down=-3.0, aoa=0.2)
+    clean = SaosController(CFG)
+    anchor = SaosController(with_research(anchor_active_set=True))
+    for c in (clean, anchor):
+        c.reset(inp)
+    ref = Reference((0.0, 0.0, -2.0), 0.0)
+    differs = False
+    for _ in range(30):
+        a, b = clean.step(inp, ref).record, anchor.step(inp, ref).record
+        for i in range(3):
+            assert b.du_lo[i] - 1.0 - 1e-9 <= b.du_full[i] <= b.du_hi[i] + 1.0 + 1e-9
+            assert a.du_lo[i] - 1e-12 <= a.du_full[i] <= a.du_hi[i] + 1e-12
+        differs |= any(abs(x - y) > 1e-6 for x, y in zip(a.du_full, b.du_full))
+    assert differs
+
+
+def test_anchor_thrust_from_pitch_changes_only_the_thrust_in_G():
+    inp = hover_input()
+    clean = settled_step(CFG, inp, throttle=0.3).record
+    anchor = settled_step(with_research(anchor_thrust_from_pitch=True), inp, throttle=0.3).record
+    assert anchor.thrust_in_g_mps2 == pytest.approx(9.81 * math.sin(anchor.pitch_filt_rad))
+    assert clean.thrust_in_g_mps2 == pytest.approx(clean.thrust_filt_mps2)
+    expect = effectiveness(anchor.roll_filt_rad, anchor.pitch_filt_rad, 0.0, anchor.thrust_in_g_mps2,
+                           anchor.lift_mps2, anchor.lift_slope_mps2, anchor.drag_slope_mps2, SCALAR)
+    np.testing.assert_allclose(np.array(anchor.G), np.array(expect), atol=1e-12)
+    first = settled_step(with_research(anchor_thrust_from_pitch=True), inp, throttle=0.3, steps=1).record
+    ref = settled_step(CFG, inp, throttle=0.3, steps=1).record
+    assert first.du_lo == ref.du_lo and first.lift_mps2 == ref.lift_mps2
+
+
+@pytest.mark.parametrize("preset", ["BASE", "SAOS"])
+def test_anchor_unit_mass_scales_the_aerodynamic_terms_by_the_mass(preset):
+    inp = hover_input()
+    clean = settled_step(CFG, inp, preset, steps=1).record
+    anchor = settled_step(with_research(anchor_unit_mass=True), inp, preset, steps=1).record
+    m = CFG.airframe.mass_kg
+    assert anchor.lift_slope_mps2 == pytest.approx(clean.lift_slope_mps2 * m)
+    if preset == "SAOS":
+        assert anchor.lift_mps2 == pytest.approx(clean.lift_mps2 * m)
+        assert anchor.drag_slope_mps2 == pytest.approx(clean.drag_slope_mps2 * m)
+    else:   # the pitch model's lift is -g cos(theta), with no mass in it
+        assert anchor.lift_mps2 == clean.lift_mps2
+
+
+def test_aoa_pitch_limit_binds_in_the_allocation():
+    inp = hover_input(accel_down=2.0, aoa=0.24)  # sinking hard, near the critical AoA of 0.25
+    out = settled_step(CFG, inp, "AOS-A")
+    rec = out.record
+    assert rec.aoa_limit_active
+    assert rec.du_hi[1] == pytest.approx(CFG.controller.critical_aoa_rad - 0.24, abs=1e-3)
+    assert rec.du[1] <= rec.du_hi[1] + 1e-12
+    base = settled_step(CFG, inp, "BASE").record
+    assert not base.aoa_limit_active and base.du_hi[1] > rec.du_hi[1]
+
+
+def test_below_the_vane_airspeed_pitch_stands_in_for_aoa():
+    out = settled_step(CFG, hover_input(airspeed=5.0, aoa=0.3), "SAOS").record
+    assert out.airspeed_used_mps == CFG.controller.vane_min_airspeed_mps
+    assert out.aoa_used_rad == pytest.approx(out.pitch_filt_rad)
+    assert not out.aoa_limit_active
+
+
+def test_non_finite_input_gives_no_output_and_leaves_the_state_alone():
+    good = hover_input()
+    ref = Reference((0.0, 0.0, -2.0), 0.0)
+    a, b = SaosController(CFG), SaosController(CFG)
+    for c in (a, b):
+        c.reset(good)
+    for field in ("airspeed_mps", "position_ned_m", "accel_ned_mps2", "attitude_q", "velocity_ned_mps"):
+        bad = dataclasses.replace(good)
+        value = getattr(good, field)
+        setattr(bad, field, float("nan") if not isinstance(value, tuple) else (value[0], float("inf"), *value[2:]))
+        out = b.step(bad, ref)
+        assert not out.valid
+    out = b.step(dataclasses.replace(good, attitude_q=(0.5, 0.0, 0.0, 0.0)), ref)   # not a unit quaternion
+    assert not out.valid
+    a_out, b_out = a.step(good, ref), b.step(good, ref)
+    assert b_out.valid
+    assert (a_out.roll_rad, a_out.pitch_rad, a_out.throttle) == (b_out.roll_rad, b_out.pitch_rad, b_out.throttle)
+
+
+def test_invalid_vane_reading_uses_pitch_without_invalidating_the_step():
+    inp = dataclasses.replace(hover_input(), aoa_rad=float("nan"), aoa_valid=False)
+    out = settled_step(CFG, inp, "SAOS")
+    assert out.valid and out.record.aoa_used_rad == pytest.approx(out.record.pitch_filt_rad)
+
+
+def test_hysteresis_is_off_by_default_and_holds_when_configured():
+    strong, weak = hover_input(accel_down=-1.5), hover_input(accel_down=1.5, x=-1.0)
+    sw = CFG.controller.switching
+    held = dataclasses.replace(CFG, controller=dataclasses.replace(
+        CFG.controller, switching=dataclasses.replace(sw, min_hold_s=0.5)))
+    ref = Reference((0.0, 0.0, -2.0), 0.0)
+    runs = {}
+    for name, cfg in (("default", CFG), ("held", held)):
+        c = SaosController(cfg)
+        c.reset(strong)
+        first = [c.step(strong, ref).record for _ in range(20)]     # 0.2 s with thrust pinned
+        after = [c.step(weak, ref).record for _ in range(60)]
+        runs[name] = (first, after)
+    for rec in runs["default"][0] + runs["default"][1]:
+        assert (rec.mode == MODE_REDUCED_YZ) == bool(rec.thrust_pinned)   # no hysteresis
+    first, after = runs["held"]
+    entered = next(i for i, r in enumerate(first) if r.mode == MODE_REDUCED_YZ)
+    hold_steps = int(round(0.5 * CFG.controller.rate_hz))
+    modes = [r.mode for r in first + after]
+    assert not after[0].thrust_pinned
+    assert all(m == MODE_REDUCED_YZ for m in modes[entered:entered + hold_steps])
+    assert modes[entered + hold_steps + 1] == MODE_FULL
+
+
+def test_preset_changes_in_flight_for_selected_rows():
+    c = SaosController(CFG, batch_size=4, preset="BASE")
+    c.set_preset("SAOS", rows=[1, 3])
+    assert c.flags["switching"].tolist() == [False, True, False, True]
+    c.set_preset("AOS-D")
+    assert c.flags["drag_term"].all() and not c.flags["switching"].any()
+    with pytest.raises(ValueError, match="unknown preset"):
+        c.set_preset("FAST")
