@@ -24,6 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Sequence
 
+import numpy as np
+
 from .backend import NUMPY
 
 Matrix = Sequence[Sequence[Any]]
@@ -31,6 +33,7 @@ EXACT_MAX_ITERATIONS = 40
 ANCHOR_FEASIBILITY_TOL = 1.0
 ANCHOR_MAX_ITERATIONS = 10
 MULTIPLIER_RTOL = 1e-12
+COMPACT_FRACTION = 0.5    # batch: continue on the unfinished rows alone once they are this few
 
 
 @dataclass
@@ -115,15 +118,49 @@ def _first_min(values: list[Any], xp: Any) -> list[Any]:
 
 def solve_box_qp(H: list[list[Any]], f: list[Any], lo: list[Any], hi: list[Any], xp: Any = NUMPY, *,
                  feasibility_tol: float = 0.0, max_iterations: int = EXACT_MAX_ITERATIONS,
-                 free_all_negative: bool = False) -> WlsSolution:
-    """Minimise 0.5 x'Hx - f'x subject to lo <= x <= hi (H symmetric positive definite)."""
+                 free_all_negative: bool = False, initial_status: list[Any] | None = None,
+                 needed: Any = True, initial_x: list[Any] | None = None) -> WlsSolution:
+    """Minimise 0.5 x'Hx - f'x subject to lo <= x <= hi (H symmetric positive definite).
+
+    Rows of a batch where ``needed`` is false are not iterated (their answer is not used).
+
+    ``initial_status`` warm-starts the active set (e.g. with the previous step's): the controls it
+    fixes start at their bounds, the others at the box midpoint. The optimum is unique, so a warm
+    start changes only how many iterations it takes.
+    """
     n = len(f)
     x = [0.5 * (lo[i] + hi[i]) for i in range(n)]
-    status: list[Any] = [xp.int_zeros(x[0]) for _ in range(n)]
-    done: Any = xp.falses(x[0])
+    if initial_status is None:
+        status: list[Any] = [xp.int_zeros(x[0]) for _ in range(n)]
+    else:
+        status = list(initial_status)
+        x = [xp.where(status[i] < 0, lo[i], xp.where(status[i] > 0, hi[i], x[i])) for i in range(n)]
+    if initial_x is not None:
+        x = list(initial_x)
+    done: Any = xp.logical_not(needed) | xp.falses(x[0])
     inf = float("inf")
     iterations = 0
     for iterations in range(1, max_iterations + 1):
+        if xp.name == "numpy" and (iterations > 1 or initial_x is None):
+            pending = np.flatnonzero(np.logical_not(done))
+            if 0 < len(pending) <= COMPACT_FRACTION * len(done):
+                # Few rows still iterating: continue on those alone, then put them back.
+                take = lambda a: a[pending]
+                sub = solve_box_qp([[take(h) for h in row] for row in H], [take(a) for a in f],
+                                   [take(a) for a in lo], [take(a) for a in hi], xp,
+                                   feasibility_tol=feasibility_tol,
+                                   max_iterations=max_iterations - iterations + 1,
+                                   free_all_negative=free_all_negative, initial_x=[take(a) for a in x],
+                                   initial_status=[take(a) for a in status])
+                for i in range(n):
+                    x[i] = x[i].copy()
+                    x[i][pending] = sub.du[i]
+                    status[i] = status[i].copy()
+                    status[i][pending] = sub.status[i]
+                done = done.copy()
+                done[pending] = sub.converged
+                iterations += sub.iterations - 1
+                break
         g = [sum_row(H[i], x) - f[i] for i in range(n)]
         free = [status[i] == 0 for i in range(n)]
         p = _masked_solve(H, [-g[i] for i in range(n)], free, xp)
@@ -187,10 +224,12 @@ def abs_row(row: Sequence[Any], x: Sequence[Any], xp: Any) -> Any:
 
 def solve_wls(G: Matrix, v: Sequence[Any], wv: Sequence[float], wu: Sequence[float], gamma: float,
               du_pref: Sequence[Any], lo: Sequence[Any], hi: Sequence[Any], xp: Any = NUMPY, *,
-              anchor: bool = False) -> WlsSolution:
-    """The allocation problem of the module docstring; ``anchor`` selects the original's solver."""
+              anchor: bool = False, initial_status: list[Any] | None = None,
+              needed: Any = True) -> WlsSolution:
+    """The allocation problem of the module docstring; ``anchor`` selects the original's solver
+    (always cold-started, as the original was)."""
     H, f = normal_equations(G, v, wv, wu, gamma, du_pref)
     if anchor:
         return solve_box_qp(H, f, list(lo), list(hi), xp, feasibility_tol=ANCHOR_FEASIBILITY_TOL,
-                            max_iterations=ANCHOR_MAX_ITERATIONS, free_all_negative=True)
-    return solve_box_qp(H, f, list(lo), list(hi), xp)
+                            max_iterations=ANCHOR_MAX_ITERATIONS, free_all_negative=True, needed=needed)
+    return solve_box_qp(H, f, list(lo), list(hi), xp, initial_status=initial_status, needed=needed)

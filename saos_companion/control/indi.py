@@ -136,6 +136,8 @@ class SaosController:
         self.reduced_prev: Any = self._full(False)
         self.reduced_time_s: Any = self._full(0.0)
         self.last_filtered: list[Any] = []
+        self.status_full: list[Any] | None = None      # warm start of the active sets
+        self.status_reduced: list[Any] | None = None
 
     # --- configuration in flight -------------------------------------------------------------
 
@@ -184,6 +186,8 @@ class SaosController:
         self.last_filtered = list(values)
         self.reduced_prev = self._full(False)
         self.reduced_time_s = self._full(0.0)
+        self.status_full = None
+        self.status_reduced = None
 
     # --- the step ----------------------------------------------------------------------------
 
@@ -272,7 +276,9 @@ class SaosController:
         lo, hi = [lo_phi, lo_th, lo_t], [hi_phi, hi_th, hi_t]
         pref = [-phi_f, -th_f, lo_t]
         w = p.wls
-        full = solve_wls(G, v, w.wv, w.wu, w.gamma, pref, lo, hi, xp, anchor=res.anchor_active_set)
+        full = solve_wls(G, v, w.wv, w.wu, w.gamma, pref, lo, hi, xp, anchor=res.anchor_active_set,
+                         initial_status=self.status_full)
+        self.status_full = [xp.where(ok, s, 0) for s in full.status]
         pinned = full.status[2] == -1
 
         # 5. switching: reduced 2-axis problem with thrust held at zero
@@ -293,7 +299,9 @@ class SaosController:
             vb = xp.where(use_xy, v[1], v[2]) - rows_b[2] * du_t_zero
             red = solve_wls([[rows_a[0], rows_a[1]], [rows_b[0], rows_b[1]]], [va, vb], w.reduced_wv,
                             w.reduced_wu, w.gamma, pref[:2], lo[:2], hi[:2], xp,
-                            anchor=res.anchor_active_set)
+                            anchor=res.anchor_active_set, initial_status=self.status_reduced,
+                            needed=reduced)
+            self.status_reduced = [xp.where(reduced, s, 0) for s in red.status]
             du = [xp.where(reduced, red.du[0], du[0]), xp.where(reduced, red.du[1], du[1]),
                   xp.where(reduced, du_t_zero, du[2])]
             mode = xp.where(reduced, xp.where(use_xy, MODE_REDUCED_XY, MODE_REDUCED_YZ), MODE_FULL)
