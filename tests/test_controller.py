@@ -252,3 +252,24 @@ def test_preset_changes_in_flight_for_selected_rows():
     assert c.flags["drag_term"].all() and not c.flags["switching"].any()
     with pytest.raises(ValueError, match="unknown preset"):
         c.set_preset("FAST")
+
+
+def test_a_controller_started_on_invalid_input_recovers_on_the_first_valid_step():
+    good = hover_input()
+    bad = dataclasses.replace(good, airspeed_mps=float("nan"))
+    ref = Reference((0.0, 0.0, -2.0), 0.0)
+    c = SaosController(CFG)
+    assert not c.step(bad, ref).valid
+    fresh = SaosController(CFG)
+    a, b = c.step(good, ref), fresh.step(good, ref)
+    assert a.valid and (a.roll_rad, a.pitch_rad, a.throttle) == (b.roll_rad, b.pitch_rad, b.throttle)
+    batch = SaosController(CFG, batch_size=2)
+    nan2 = np.array([np.nan, 10.0])
+    arr = lambda v: np.array([v, v])
+    mk = lambda speed: ControllerInput([arr(x) for x in good.position_ned_m], [arr(x) for x in good.velocity_ned_mps],
+                                       [arr(x) for x in good.accel_ned_mps2], [arr(x) for x in good.attitude_q],
+                                       speed, arr(good.aoa_rad), np.array([True, True]))
+    ref2 = Reference([arr(0.0), arr(0.0), arr(-2.0)], arr(0.0))
+    assert batch.step(mk(nan2), ref2).valid.tolist() == [False, True]
+    out = batch.step(mk(arr(10.0)), ref2)
+    assert out.valid.all() and out.pitch_rad[0] == pytest.approx(b.pitch_rad, abs=1e-9)

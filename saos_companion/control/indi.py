@@ -136,6 +136,7 @@ class SaosController:
         self.reduced_prev: Any = self._full(False)
         self.reduced_time_s: Any = self._full(0.0)
         self.last_filtered: list[Any] = []
+        self.initialized: Any = self._full(False)
         self.status_full: list[Any] | None = None      # warm start of the active sets
         self.status_reduced: list[Any] | None = None
 
@@ -176,7 +177,7 @@ class SaosController:
         """Start the filters in steady state at the current measurements (on engaging)."""
         xp = self.xp
         phi, theta, _ = zxy_from_quat(*inp.attitude_q, xp=xp)
-        aoa = xp.where(inp.aoa_valid, inp.aoa_rad, theta)
+        aoa = xp.where(inp.aoa_valid & xp.isfinite(inp.aoa_rad), inp.aoa_rad, theta)
         self.motor = xp.as_value(throttle) if self.batch else float(throttle)
         if self.batch:
             self.motor = self.motor + np.zeros(self.n)
@@ -184,6 +185,10 @@ class SaosController:
         values = [xp.as_value(v) + (np.zeros(self.n) if self.batch else 0.0) for v in values]
         self.bank = LowPassBank(self.filter_coeffs, values)
         self.last_filtered = list(values)
+        finite = xp.isfinite(values[0])
+        for value in values[1:]:
+            finite = finite & xp.isfinite(value)
+        self.initialized = finite   # rows started from non-finite values start again when valid
         self.reduced_prev = self._full(False)
         self.reduced_time_s = self._full(0.0)
         self.status_full = None
@@ -213,6 +218,18 @@ class SaosController:
         raw = [*inp.accel_ned_mps2, phi_m, theta_m, self.motor, inp.aoa_rad, inp.airspeed_mps]
         last = self.last_filtered
         raw[6] = xp.where(vane_reading, raw[6], last[6])
+        fresh = ok & xp.logical_not(self.initialized)
+        if xp.any(fresh):
+            start = [*inp.accel_ned_mps2, phi_m, theta_m, self.motor,
+                     xp.where(vane_reading, inp.aoa_rad, theta_m), inp.airspeed_mps]
+            if self.batch:
+                self.bank.reset_where(fresh, start)
+                self.last_filtered = [xp.where(fresh, v, old) for v, old in zip(start, self.last_filtered)]
+            else:
+                self.bank.reset(start)
+                self.last_filtered = list(start)
+            self.initialized = self.initialized | fresh
+            last = self.last_filtered
         all_ok = xp.all(ok)
         if not all_ok:
             raw = [xp.where(ok, raw[i], last[i]) for i in range(8)]
