@@ -122,7 +122,7 @@ def main() -> None:
             else:
                 verdicts.append(f"N=1800 {preset}: median {fmt(med)} (target 3 ms) "
                                 f"{'met' if med <= 3e-3 else 'MISSED'}")
-    console = Console()
+    console = Console(width=160)
     console.print(table)
     for line in verdicts:
         console.print(line)
