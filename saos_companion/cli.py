@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from typing import Sequence
@@ -33,7 +34,6 @@ def cmd_config_params(args: argparse.Namespace) -> int:
     for key, spec, default in declarations(AircraftConfig):
         shown_key, shown_default, unit = key, default, spec.unit
         if spec.deg:
-            import math
             shown_key = key[:-4] + "_deg"
             conv = math.degrees
             shown_default = round(conv(default), 4)

@@ -7,7 +7,7 @@ import numpy as np
 from saos_companion.config import load_aircraft_config
 from saos_companion.control.aero import aero_model
 from saos_companion.control.backend import NUMPY, SCALAR
-from saos_companion.control.effectiveness import (effectiveness, reduced, rotate_rows_to_heading,
+from saos_companion.control.effectiveness import (effectiveness, reduced_rows, rotate_rows_to_heading,
                                                   specific_acceleration)
 
 G0 = 9.81
@@ -52,8 +52,15 @@ def test_reduced_matrices_are_blocks_of_the_full_one():
     args = [rng.uniform(-0.5, 0.5, n) for _ in range(3)] + [rng.uniform(0, 10, n)] + \
         [rng.uniform(-15, -5, n), rng.uniform(-80, -20, n), rng.uniform(-5, 0, n)]
     G = np.array(effectiveness(*args, NUMPY))           # (3, 3, n)
-    np.testing.assert_array_equal(np.array(reduced(G, "yz")), G[1:3, 0:2])
-    np.testing.assert_array_equal(np.array(reduced(G, "xy")), G[0:2, 0:2])
+    v = rng.normal(size=(3, n))
+    use_xy = rng.uniform(size=n) < 0.5                  # the variant may differ per batch row
+    rows, vr = reduced_rows([list(r) for r in G], list(v), use_xy, NUMPY)
+    rows = np.array(rows)                               # (2, 3, n)
+    for k in range(n):
+        keep = [0, 1] if use_xy[k] else [1, 2]
+        np.testing.assert_array_equal(rows[:, :2, k], G[keep][:, 0:2, k])
+        np.testing.assert_array_equal(rows[:, 2, k], G[keep][:, 2, k])
+        np.testing.assert_array_equal(np.array(vr)[:, k], v[keep, k])
 
 
 def test_heading_frame_rotates_rows_only():

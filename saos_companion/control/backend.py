@@ -67,10 +67,6 @@ class ScalarBackend:
         return abs(x)
 
     @staticmethod
-    def full(value: float, like: Any = None) -> float:
-        return float(value)
-
-    @staticmethod
     def as_value(x: Any) -> float:
         return float(x)
 
@@ -119,10 +115,6 @@ class NumpyBackend:
     @staticmethod
     def clip(x: np.ndarray, lo: Any, hi: Any) -> np.ndarray:
         return np.minimum(np.maximum(x, lo), hi)
-
-    @staticmethod
-    def full(value: float, like: np.ndarray) -> np.ndarray:
-        return np.full(np.shape(like), value, dtype=float)
 
     @staticmethod
     def as_value(x: Any) -> np.ndarray:

@@ -27,8 +27,6 @@ from typing import Any
 
 from .backend import NUMPY
 
-# Rows of the full G kept by each reduced problem (columns: roll, pitch).
-REDUCED_ROWS = {"yz": (1, 2), "xy": (0, 1)}
 
 
 def effectiveness(phi: Any, theta: Any, psi: Any, thrust: Any, lift: Any, lift_slope: Any,
@@ -66,10 +64,16 @@ def specific_acceleration(phi: Any, theta: Any, psi: Any, thrust: Any, lift: Any
             for i in range(3)]
 
 
-def reduced(G: list[list[Any]], axes: str) -> list[list[Any]]:
-    """The 2x2 block of G (rows of ``axes``, columns roll and pitch)."""
-    r0, r1 = REDUCED_ROWS[axes]
-    return [[G[r0][0], G[r0][1]], [G[r1][0], G[r1][1]]]
+def reduced_rows(G: list[list[Any]], v: list[Any], use_xy: Any, xp: Any = NUMPY
+                 ) -> tuple[list[list[Any]], list[Any]]:
+    """The two rows of G (all three columns) and of v kept by the reduced problem.
+
+    ``use_xy`` true keeps rows x, y (longitudinal + lateral); false keeps y, z. It may differ per
+    batch row. The reduced G is the roll and pitch columns of these rows.
+    """
+    rows = [[xp.where(use_xy, G[0][j], G[1][j]) for j in range(3)],
+            [xp.where(use_xy, G[1][j], G[2][j]) for j in range(3)]]
+    return rows, [xp.where(use_xy, v[0], v[1]), xp.where(use_xy, v[1], v[2])]
 
 
 def rotate_rows_to_heading(G: list[list[Any]], v: list[Any], psi: Any, xp: Any = NUMPY

@@ -28,7 +28,7 @@ from ..config import AircraftConfig
 from .aero import aero_model
 from .allocation import solve_wls
 from .backend import NUMPY, SCALAR
-from .effectiveness import effectiveness, rotate_rows_to_heading
+from .effectiveness import effectiveness, reduced_rows, rotate_rows_to_heading
 from .filters import LowPassBank, butterworth_lowpass
 from .frames import quat_from_zxy, zxy_from_quat
 from .presets import FeatureFlags, preset_flags
@@ -309,11 +309,9 @@ class SaosController:
         iterations = full.iterations
         if xp.any(reduced):
             du_t_zero = -thrust_f
-            use_xy = self.use_xy
-            rows_a = [xp.where(use_xy, G[0][j], G[1][j]) for j in range(3)]
-            rows_b = [xp.where(use_xy, G[1][j], G[2][j]) for j in range(3)]
-            va = xp.where(use_xy, v[0], v[1]) - rows_a[2] * du_t_zero
-            vb = xp.where(use_xy, v[1], v[2]) - rows_b[2] * du_t_zero
+            (rows_a, rows_b), (va, vb) = reduced_rows(G, v, self.use_xy, xp)
+            va = va - rows_a[2] * du_t_zero
+            vb = vb - rows_b[2] * du_t_zero
             red = solve_wls([[rows_a[0], rows_a[1]], [rows_b[0], rows_b[1]]], [va, vb], w.reduced_wv,
                             w.reduced_wu, w.gamma, pref[:2], lo[:2], hi[:2], xp,
                             anchor=res.anchor_active_set, initial_status=self.status_reduced,
@@ -321,7 +319,7 @@ class SaosController:
             self.status_reduced = [xp.where(reduced, s, 0) for s in red.status]
             du = [xp.where(reduced, red.du[0], du[0]), xp.where(reduced, red.du[1], du[1]),
                   xp.where(reduced, du_t_zero, du[2])]
-            mode = xp.where(reduced, xp.where(use_xy, MODE_REDUCED_XY, MODE_REDUCED_YZ), MODE_FULL)
+            mode = xp.where(reduced, xp.where(self.use_xy, MODE_REDUCED_XY, MODE_REDUCED_YZ), MODE_FULL)
             iterations += red.iterations
         self.reduced_time_s = xp.where(ok, xp.where(reduced, self.reduced_time_s + self.dt, 0.0),
                                        self.reduced_time_s)
