@@ -24,7 +24,6 @@ class ScalarBackend:
     cos = staticmethod(math.cos)
     sqrt = staticmethod(math.sqrt)
     atan2 = staticmethod(math.atan2)
-    exp = staticmethod(math.exp)
 
     @staticmethod
     def asin(x: float) -> float:
@@ -98,7 +97,6 @@ class NumpyBackend:
     cos = staticmethod(np.cos)
     sqrt = staticmethod(np.sqrt)
     atan2 = staticmethod(np.arctan2)
-    exp = staticmethod(np.exp)
     where = staticmethod(np.where)
     minimum = staticmethod(np.minimum)
     maximum = staticmethod(np.maximum)

@@ -177,11 +177,10 @@ class SaosController:
         """Start the filters in steady state at the current measurements (on engaging)."""
         xp = self.xp
         phi, theta, _ = zxy_from_quat(*inp.attitude_q, xp=xp)
-        aoa = xp.where(inp.aoa_valid & xp.isfinite(inp.aoa_rad), inp.aoa_rad, theta)
         self.motor = xp.as_value(throttle) if self.batch else float(throttle)
         if self.batch:
             self.motor = self.motor + np.zeros(self.n)
-        values = [*inp.accel_ned_mps2, phi, theta, self.motor, aoa, inp.airspeed_mps]
+        values = self._filter_inputs(inp, phi, theta, aoa_fallback=theta)
         values = [xp.as_value(v) + (np.zeros(self.n) if self.batch else 0.0) for v in values]
         self.bank = LowPassBank(self.filter_coeffs, values)
         self.last_filtered = list(values)
@@ -193,6 +192,12 @@ class SaosController:
         self.reduced_time_s = self._full(0.0)
         self.status_full = None
         self.status_reduced = None
+
+    def _filter_inputs(self, inp: ControllerInput, phi: Any, theta: Any, aoa_fallback: Any) -> list[Any]:
+        """The eight filtered signals, in filter-bank order; AoA replaced where the vane has no reading."""
+        vane_reading = inp.aoa_valid & self.xp.isfinite(inp.aoa_rad)
+        return [*inp.accel_ned_mps2, phi, theta, self.motor,
+                self.xp.where(vane_reading, inp.aoa_rad, aoa_fallback), inp.airspeed_mps]
 
     # --- the step ----------------------------------------------------------------------------
 
@@ -215,13 +220,9 @@ class SaosController:
         norm_sq = qw * qw + qx * qx + qy * qy + qz * qz
         ok = ok & xp.isfinite(norm_sq) & (xp.abs(norm_sq - 1.0) < QUATERNION_NORM_TOL)
         vane_reading = inp.aoa_valid & xp.isfinite(inp.aoa_rad)
-        raw = [*inp.accel_ned_mps2, phi_m, theta_m, self.motor, inp.aoa_rad, inp.airspeed_mps]
-        last = self.last_filtered
-        raw[6] = xp.where(vane_reading, raw[6], last[6])
         fresh = ok & xp.logical_not(self.initialized)
         if xp.any(fresh):
-            start = [*inp.accel_ned_mps2, phi_m, theta_m, self.motor,
-                     xp.where(vane_reading, inp.aoa_rad, theta_m), inp.airspeed_mps]
+            start = self._filter_inputs(inp, phi_m, theta_m, aoa_fallback=theta_m)
             if self.batch:
                 self.bank.reset_where(fresh, start)
                 self.last_filtered = [xp.where(fresh, v, old) for v, old in zip(start, self.last_filtered)]
@@ -229,7 +230,9 @@ class SaosController:
                 self.bank.reset(start)
                 self.last_filtered = list(start)
             self.initialized = self.initialized | fresh
-            last = self.last_filtered
+        last = self.last_filtered
+        # without a vane reading the AoA filter holds its last output
+        raw = self._filter_inputs(inp, phi_m, theta_m, aoa_fallback=last[6])
         all_ok = xp.all(ok)
         if not all_ok:
             raw = [xp.where(ok, raw[i], last[i]) for i in range(8)]
