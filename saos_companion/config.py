@@ -7,6 +7,7 @@ aircraft are in ``configs/aircraft/*.yaml``.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -181,12 +182,55 @@ class AircraftConfig:
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
 
-def resolve_aircraft_path(name_or_path: str | Path) -> Path:
-    """A path as given, or the name of a bundled aircraft file (``eclipson_c``)."""
+def resolve_config_path(name_or_path: str | Path, kind: str = "aircraft") -> Path:
+    """A path as given, or the name of a bundled file of that kind (``eclipson_c``, ``ojf_ramp``)."""
     path = Path(name_or_path)
     if path.exists() or path.suffix:
         return path
-    return CONFIG_DIR / "aircraft" / f"{name_or_path}.yaml"
+    return CONFIG_DIR / kind / f"{name_or_path}.yaml"
+
+
+def resolve_aircraft_path(name_or_path: str | Path) -> Path:
+    """A path as given, or the name of a bundled aircraft file (``eclipson_c``)."""
+    return resolve_config_path(name_or_path, "aircraft")
+
+
+def apply_overrides(data: Any, overrides: dict[str, Any] | None, where: str) -> Any:
+    """Set dotted keys (``ojf_ramp.speed_mps``) in parsed YAML before validation (sweeps vary them)."""
+    if not overrides:
+        return data
+    data = {} if data is None else data
+    if not isinstance(data, dict):
+        raise ConfigError([f"{where}: <top>: expected a mapping, got {type(data).__name__}"])
+    data = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        node = data
+        *parents, leaf = dotted.split(".")
+        for key in parents:
+            child = node.get(key)
+            if child is None:
+                child = node[key] = {}
+            if not isinstance(child, dict):
+                raise ConfigError([f"{where}: {dotted}: {key} is not a section"])
+            node = child
+        if leaf.endswith("_deg") and leaf[:-4] + "_rad" in node:
+            del node[leaf[:-4] + "_rad"]
+        if leaf.endswith("_rad") and leaf[:-4] + "_deg" in node:
+            del node[leaf[:-4] + "_deg"]
+        node[leaf] = value
+    return data
+
+
+def load_config_file(cls: type, name_or_path: str | Path, kind: str,
+                     overrides: dict[str, Any] | None = None) -> Any:
+    """Read, override and validate one YAML file into ``cls``; raise ConfigError listing every problem."""
+    path = resolve_config_path(name_or_path, kind)
+    data = apply_overrides(read_yaml(path), overrides, str(path))
+    errors: list[str] = []
+    obj = load_section(cls, data, str(path), errors)
+    if errors:
+        raise ConfigError(errors)
+    return obj
 
 
 def read_yaml(path: Path) -> Any:
@@ -206,10 +250,11 @@ def read_yaml(path: Path) -> Any:
         raise ConfigError([f"{path}: not valid YAML{loc}: {problem}"]) from None
 
 
-def load_aircraft_config(name_or_path: str | Path) -> AircraftConfig:
+def load_aircraft_config(name_or_path: str | Path,
+                         overrides: dict[str, Any] | None = None) -> AircraftConfig:
     """Load and validate an aircraft file; raise ConfigError listing every problem."""
     path = resolve_aircraft_path(name_or_path)
-    data = read_yaml(path)
+    data = apply_overrides(read_yaml(path), overrides, str(path))
     errors: list[str] = []
     cfg = load_section(AircraftConfig, data, str(path), errors)
     if not errors:

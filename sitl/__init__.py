@@ -1,6 +1,5 @@
-"""The simulator side: wind fields, aircraft plants, sensors, the simulated autopilot, batch runs.
+"""The built-in simulator: wind fields, the aircraft plant and its sensors, batch flights, the sweep.
 
-It may import ``saos_companion`` (the batch sweep runs the real controller); the companion never
-imports this package except lazily inside the CLI command that starts it. The physics arrives with
-the SITL issue; until then ``saos example`` flies the controller against a minimal point mass.
+``sitl`` may import ``saos_companion`` (the simulated flights run the real controller); the
+companion never imports ``sitl`` except lazily in the CLI commands that start it.
 """

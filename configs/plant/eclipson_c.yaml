@@ -1,0 +1,52 @@
+# Eclipson Model C as the simulator flies it — the "truth", deliberately not the controller's model
+# (configs/aircraft/eclipson_c.yaml). Sources: shared reference sitl.md §2 and the original
+# implementation's airframe files (anchor_paparazzi.md §7). `saos sitl params` lists every key.
+name: eclipson_c
+
+geometry:
+  mass_kg: 0.716                 # with vane, pitot and markers
+  wing_area_m2: 0.18
+  span_m: 1.10
+  chord_m: 0.164
+  inertia_kgm2: [0.0130, 0.0115, 0.0233]   # MAVLab's JSBSim model (for the 6-DOF plant)
+
+aero:
+  polar: naca1410                # NeuralFoil section data, Re 150k (10.5 m/s x 0.164 m is Re 1.2e5)
+  polar_cl_column: nf_CL_Re150k
+  polar_cd_column: nf_CD_Re150k
+  kink_low_deg: -2.0
+  kink_high_deg: 1.0
+  oswald_efficiency: 0.85
+  cl_max_factor: 0.9             # section CLmax -> wing CLmax
+  parasite_drag_coefficient: 0.03   # estimate: fuselage, tail, vane, pitot, markers
+  side_force_per_rad: -0.3
+  air_density_kgpm3: 1.225
+  stall_margin_deg: 0.0
+
+propulsion:
+  thrust_max_n: 17.2             # the original's thrust effectiveness (G1_THRUST x 9600 units = 24 m/s^2) x mass
+  motor_time_constant_s: 0.042   # ACT_FREQ 23.57 rad/s
+  propeller_diameter_m: 0.203    # 8 inch
+  propeller_drag_coefficient: 0.2   # estimate for a fixed-pitch propeller windmilling at zero throttle
+  propeller_drag_fade_throttle: 0.1
+
+inner_loop:
+  natural_frequency_radps: [9.2, 9.7, 8.9]   # OJF airframe REF_ERR_P/Q/R 85/95/80
+  damping_ratio: [0.9, 0.9, 0.9]             # REF_RATE 16.5/17.5/15
+  max_bank_deg: 30
+  pitch_min_deg: -30
+  pitch_max_deg: 15
+  heading_disturbance_deg: 0.0
+  heading_disturbance_time_s: 3.0
+
+sensors:
+  mocap_position_noise_m: 0.0005
+  mocap_latency_s: 0.01
+  velocity_noise_mps: 0.01
+  attitude_noise_deg: 0.1
+  imu_accel_noise_mps2: 0.05
+  imu_latency_s: 0.004
+  airspeed_noise_mps: 0.1
+  aoa_noise_deg: 0.6
+  aoa_min_airspeed_mps: 6.3
+  air_data_latency_s: 0.01

@@ -1,0 +1,111 @@
+"""The feasible-soaring map (the paper's excess-updraft contour) in the tunnel's x-z plane.
+
+For every point of a vertical slice through the jet's centre line, the updraft the aircraft has
+in excess of its zero-throttle sink rate (``plant.trim.excess_updraft``): white where zero-throttle
+hovering is possible (|excess| within ``band_mps``), red where there is too much updraft, blue where
+there is too little (hovering needs throttle), grey where nothing can be flown (outside the jet, in
+the wake, or where no AoA below stall carries the weight).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .plant.aero import PlantAero
+from .plant.config import PlantConfig
+from .plant.trim import excess_updraft
+
+DEFAULT_BAND_MPS = 0.1   # +-0.1 m/s of updraft ~ 3 % of the Eclipson's throttle at 10.5 m/s
+
+
+@dataclass
+class FeasibilityMap:
+    along_m: np.ndarray        # distance upwind of the outlet-relative origin, along the jet axis (NED)
+    height_m: np.ndarray       # above the floor
+    excess_mps: np.ndarray     # (len(height), len(along)), NaN where not flyable
+    band_mps: float
+    x_ned: np.ndarray          # NED coordinates of the slice points, same shape as excess
+    y_ned: np.ndarray
+    z_ned: np.ndarray
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return np.abs(np.nan_to_num(self.excess_mps, nan=np.inf)) <= self.band_mps
+
+    def summary(self) -> dict:
+        f = self.feasible
+        cell = abs(self.along_m[1] - self.along_m[0]) * abs(self.height_m[1] - self.height_m[0])
+        valid = np.isfinite(self.excess_mps)
+        out = {"feasible_area_m2": float(f.sum() * cell), "flyable_area_m2": float(valid.sum() * cell),
+               "too_much_area_m2": float((valid & (self.excess_mps > self.band_mps)).sum() * cell),
+               "too_little_area_m2": float((valid & (self.excess_mps < -self.band_mps)).sum() * cell)}
+        if f.any():
+            a = np.broadcast_to(self.along_m[None, :], f.shape)[f]
+            h = np.broadcast_to(self.height_m[:, None], f.shape)[f]
+            out.update(along_min_m=float(a.min()), along_max_m=float(a.max()),
+                       height_min_m=float(h.min()), height_max_m=float(h.max()))
+            # the lowest feasible height at each along-wind station, for a compact description
+            stations = {}
+            for j in range(f.shape[1]):
+                rows = np.nonzero(f[:, j])[0]
+                if rows.size:
+                    stations[float(self.along_m[j])] = (float(self.height_m[rows.min()]),
+                                                        float(self.height_m[rows.max()]))
+            out["stations"] = stations
+        return out
+
+
+def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: float = 0.0,
+                origin_ned=(0.0, 0.0, 0.0), along=(-2.5, 2.5), height=(0.05, 4.5), resolution_m: float = 0.05,
+                band_mps: float = DEFAULT_BAND_MPS) -> FeasibilityMap:
+    """Excess updraft on a slice along the jet axis through ``origin_ned`` (height up from its z)."""
+    a = np.arange(along[0], along[1] + 0.5 * resolution_m, resolution_m)
+    h = np.arange(height[0], height[1] + 0.5 * resolution_m, resolution_m)
+    A, H = np.meshgrid(a, h)
+    c, s = np.cos(axis_heading_rad), np.sin(axis_heading_rad)
+    x, y, z = origin_ned[0] + A * c, origin_ned[1] + A * s, origin_ned[2] - H
+    wn, we, wd = wind.components(0.0, x.ravel(), y.ravel(), z.ravel())
+    excess = excess_updraft(plant, aero, (wn, we, wd)).reshape(A.shape)
+    inside = np.asarray(wind.inside(x.ravel(), y.ravel(), z.ravel())).reshape(A.shape)
+    excess = np.where(inside, excess, np.nan)
+    return FeasibilityMap(a, h, excess, band_mps, x, y, z)
+
+
+def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), references=()) -> None:
+    """PNG of the map; ``trajectories`` are (label, along_m array, height_m array) drawn on top."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap, BoundaryNorm
+
+    band = m.band_mps
+    levels = [-1.5, -1.0, -0.5, -0.25, -band, band, 0.25, 0.5, 1.0, 1.5]
+    colors = ["#08306b", "#2171b5", "#6baed6", "#c6dbef", "#ffffff", "#fcbba1", "#fb6a4a", "#cb181d", "#67000d"]
+    cmap = ListedColormap(colors)
+    cmap.set_bad("#bdbdbd")
+    cmap.set_under(colors[0])
+    cmap.set_over(colors[-1])
+    norm = BoundaryNorm(levels, cmap.N)
+    fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
+    mesh = ax.pcolormesh(m.along_m, m.height_m, np.ma.masked_invalid(m.excess_mps), cmap=cmap, norm=norm,
+                         shading="nearest")
+    cb = fig.colorbar(mesh, ax=ax, extend="both")
+    cb.set_label("excess updraft at zero throttle [m/s]")
+    if np.isfinite(m.excess_mps).any():
+        ax.contour(m.along_m, m.height_m, np.nan_to_num(m.excess_mps, nan=-9), levels=[0.0], colors="k",
+                   linewidths=0.7)
+    for label, along, height in trajectories:
+        ax.plot(along, height, lw=1.0, label=label)
+    for label, along, height in references:
+        ax.plot([along], [height], "k+", ms=10, mew=1.5)
+    if trajectories:
+        ax.legend(loc="upper left", fontsize=8)
+    ax.set_xlabel("position along the jet axis, upwind positive (NED x for an axis from the north) [m]")
+    ax.set_ylabel("height above the floor [m]")
+    ax.set_aspect("equal")
+    ax.set_title(title or "feasible soaring: white = zero-throttle hover possible; red too much, blue too little")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
