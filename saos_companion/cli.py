@@ -15,7 +15,7 @@ from . import __version__
 from .config import AircraftConfig, load_aircraft_config
 from .params import ConfigError, declarations, rows
 
-out = Console()
+out = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 200)  # no wrapping into pipes
 
 
 def cmd_config_check(args: argparse.Namespace) -> int:
@@ -30,13 +30,24 @@ def cmd_config_check(args: argparse.Namespace) -> int:
 
 
 def cmd_config_params(args: argparse.Namespace) -> int:
-    table = Table("key", "default", "unit", "range", "meaning", title="Aircraft file tunables")
-    for key, spec, default in declarations(AircraftConfig):
+    out.print(_params_table("Aircraft file tunables", AircraftConfig))
+    return 0
+
+
+def cmd_example(args: argparse.Namespace) -> int:
+    from .example import run_example
+    return run_example(args.aircraft, out)
+
+
+def _params_table(title: str, cls: type) -> Table:
+    table = Table("key", "default", "unit", "range", "meaning", title=title)
+    for key, spec, default in declarations(cls):
         shown_key, shown_default, unit = key, default, spec.unit
         if spec.deg:
             shown_key = key[:-4] + "_deg"
             conv = math.degrees
-            shown_default = round(conv(default), 4)
+            shown_default = (tuple(round(conv(v), 4) for v in default) if isinstance(default, tuple)
+                             else round(conv(default), 4))
             lo = "" if spec.min is None else f"{conv(spec.min):g}"
             hi = "" if spec.max is None else f"{conv(spec.max):g}"
             unit = "deg"
@@ -46,13 +57,28 @@ def cmd_config_params(args: argparse.Namespace) -> int:
         rng = ", ".join(spec.choices) if spec.choices else (f"[{lo}, {hi}]" if lo or hi else "")
         table.add_row(shown_key, str(list(shown_default) if isinstance(shown_default, tuple) else shown_default),
                       unit, rng, spec.doc)
-    out.print(table)
+    return table
+
+
+def cmd_sitl_params(args: argparse.Namespace) -> int:
+    from sitl.plant.config import PlantConfig
+    from sitl.sweep import SweepParams
+    from sitl.wind import WindConfig
+    out.print(_params_table("Plant file tunables (configs/plant/*.yaml)", PlantConfig))
+    out.print(_params_table("Wind file tunables (configs/wind/*.yaml)", WindConfig))
+    out.print(_params_table("Sweep settings (saos sweep --set KEY=VALUE)", SweepParams))
     return 0
 
 
-def cmd_example(args: argparse.Namespace) -> int:
-    from .example import run_example
-    return run_example(args.aircraft, out)
+def cmd_sitl_map(args: argparse.Namespace) -> int:
+    from pathlib import Path
+    from sitl.commands import run_map
+    return run_map(args.aircraft, args.wind, Path(args.out), args.band, args.resolution, out)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from sitl.commands import run_sweep_command
+    return run_sweep_command(args, out)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,6 +98,37 @@ def build_parser() -> argparse.ArgumentParser:
                                              "closed loop against a minimal point mass")
     example.add_argument("--aircraft", default="eclipson_c", help="aircraft file or bundled name")
     example.set_defaults(func=cmd_example)
+
+    sitl = sub.add_parser("sitl", help="the built-in simulator: feasible-soaring map, simulator tunables")
+    sitl_sub = sitl.add_subparsers(dest="sitl_command", required=True)
+    smap = sitl_sub.add_parser("map", help="draw where zero-throttle hovering is possible (excess-updraft map)")
+    smap.add_argument("--aircraft", default="eclipson_c", help="plant file or bundled name (configs/plant)")
+    smap.add_argument("--wind", default="ojf_ramp", help="wind file or bundled name (configs/wind)")
+    smap.add_argument("--out", default="feasible_map.png", help="PNG to write (default: %(default)s)")
+    smap.add_argument("--band", type=float, default=None, help="|excess updraft| [m/s] drawn white (default 0.1)")
+    smap.add_argument("--resolution", type=float, default=0.05, help="grid spacing [m] (default: %(default)s)")
+    smap.set_defaults(func=cmd_sitl_map)
+    sparams = sitl_sub.add_parser("params", help="list every plant, wind and sweep tunable")
+    sparams.set_defaults(func=cmd_sitl_params)
+
+    sweep = sub.add_parser("sweep", help="the paper's ablation: presets x random references, batched in-process")
+    sweep.add_argument("--aircraft", help="controller's aircraft file (default eclipson_c)")
+    sweep.add_argument("--plant", help="simulated aircraft file (default: same name as --aircraft)")
+    sweep.add_argument("--wind", help="wind file (default ojf_ramp)")
+    sweep.add_argument("--presets", help="comma-separated presets or 'all' (default all six)")
+    sweep.add_argument("--axes", help="reduced variant: yz, xy, both (default: the aircraft file's)")
+    sweep.add_argument("--refs", type=int, help="number of reference positions (default 300)")
+    sweep.add_argument("--duration", type=float, help="seconds per run (default 100)")
+    sweep.add_argument("--seed", type=int, help="seed (default 1)")
+    sweep.add_argument("--initial", help="displaced (default), trim or common")
+    sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="any sweep setting (see `saos sitl params`), e.g. protocol.drop_s=5")
+    sweep.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2",
+                       help="fly every value of a parameter: wind.*, plant.*, aircraft.* or sweep.* keys, e.g. "
+                            "wind.ojf_ramp.speed_mps=9,10.5,12 (repeat for a grid)")
+    sweep.add_argument("--out", help="output folder (default sweep-<date>-<time>)")
+    sweep.add_argument("--no-plots", action="store_true", help="write CSV and JSON only")
+    sweep.set_defaults(func=cmd_sweep)
     return parser
 
 

@@ -58,14 +58,20 @@ class FeasibilityMap:
 
 
 def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: float = 0.0,
-                origin_ned=(0.0, 0.0, 0.0), along=(-2.5, 2.5), height=(0.05, 4.5), resolution_m: float = 0.05,
+                line_point_ned=(0.0, 0.0, 0.0), along=(-2.5, 2.5), height=(0.05, 4.5), resolution_m: float = 0.05,
                 band_mps: float = DEFAULT_BAND_MPS) -> FeasibilityMap:
-    """Excess updraft on a slice along the jet axis through ``origin_ned`` (height up from its z)."""
+    """Excess updraft on the vertical slice along the jet axis through ``line_point_ned``.
+
+    ``along`` is the NED position projected on the axis direction (x for a jet from the north) and
+    ``height`` is measured up from the line point's z (the floor).
+    """
     a = np.arange(along[0], along[1] + 0.5 * resolution_m, resolution_m)
     h = np.arange(height[0], height[1] + 0.5 * resolution_m, resolution_m)
     A, H = np.meshgrid(a, h)
     c, s = np.cos(axis_heading_rad), np.sin(axis_heading_rad)
-    x, y, z = origin_ned[0] + A * c, origin_ned[1] + A * s, origin_ned[2] - H
+    px, py, pz = line_point_ned
+    shift = A - (px * c + py * s)
+    x, y, z = px + shift * c, py + shift * s, pz - H
     wn, we, wd = wind.components(0.0, x.ravel(), y.ravel(), z.ravel())
     excess = excess_updraft(plant, aero, (wn, we, wd)).reshape(A.shape)
     inside = np.asarray(wind.inside(x.ravel(), y.ravel(), z.ravel())).reshape(A.shape)
@@ -109,3 +115,22 @@ def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), referenc
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def slice_for(wind_cfg, field_) -> dict:
+    """Where to cut the map: the jet's centre line (analytic ramp) or the middle of a CFD grid."""
+    if wind_cfg.type == "ojf_ramp":
+        p = wind_cfg.ojf_ramp
+        heading = p.axis_heading_rad
+        ox, oy, oz = p.outlet_center_ned_m
+        outlet_along = ox * np.cos(heading) + oy * np.sin(heading)
+        return dict(axis_heading_rad=heading, line_point_ned=p.outlet_center_ned_m,
+                    along=(outlet_along - 5.0, outlet_along), height=(0.05, p.jet_height_m + p.ramp_height_m + 0.2))
+    xs, ys, zs = field_.grid.axes
+    mid = (0.5 * (xs[0] + xs[-1]), 0.5 * (ys[0] + ys[-1]), zs[-1])
+    wn, we, _ = field_.components(0.0, np.array([mid[0]]), np.array([mid[1]]), np.array([0.5 * (zs[0] + zs[-1])]))
+    heading = float(np.arctan2(-we[0], -wn[0])) if np.isfinite(wn[0]) else 0.0
+    c, s = np.cos(heading), np.sin(heading)
+    corners = [x * c + y * s for x in (xs[0], xs[-1]) for y in (ys[0], ys[-1])]
+    return dict(axis_heading_rad=heading, line_point_ned=mid, along=(min(corners), max(corners)),
+                height=(0.0, float(zs[-1] - zs[0])))

@@ -23,7 +23,7 @@ from .ojf_ramp import OjfRampParams, OjfRampWind
 from .turbulence import TurbulenceParams, TurbulentWind
 
 __all__ = ["WindConfig", "WindField", "UniformWind", "OjfRampWind", "GriddedWind", "TurbulentWind",
-           "load_wind_config", "build_wind", "velocity"]
+           "load_wind_config", "build_wind", "steady_wind", "velocity"]
 
 
 @dataclass(frozen=True)
@@ -64,3 +64,9 @@ def build_wind(cfg: WindConfig, n: int = 1, seed: int = 0) -> Any:
     if cfg.turbulence.active:
         return TurbulentWind(base, cfg.turbulence, n, seed)
     return base
+
+
+def steady_wind(cfg: WindConfig) -> Any:
+    """The field of ``cfg`` without turbulence or gusts (maps, trims, references)."""
+    quiet = replace(cfg.turbulence, intensity=0.0, gust_rate_per_min=0.0)
+    return build_wind(replace(cfg, turbulence=quiet))

@@ -1,0 +1,130 @@
+"""The simulator's command-line actions (called lazily by ``saos_companion.cli``); they print."""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from saos_companion.params import ConfigError
+
+from .feasibility import DEFAULT_BAND_MPS, compute_map, draw_map, slice_for
+from .plant.aero import plant_aero
+from .plant.config import load_plant_config
+from .wind import load_wind_config, steady_wind
+
+
+def run_map(aircraft: str, wind: str, out_png: Path, band: float | None, resolution: float, out: Console) -> int:
+    if resolution <= 0.0 or not math.isfinite(resolution):
+        raise ConfigError([f"--resolution: expected a positive number of metres, got {resolution}"])
+    if band is not None and (band < 0.0 or not math.isfinite(band)):
+        raise ConfigError([f"--band: expected a non-negative number, got {band}"])
+    plant = load_plant_config(aircraft)
+    aero = plant_aero(plant, aircraft)
+    wind_cfg = load_wind_config(wind)
+    field_ = steady_wind(wind_cfg)
+    fmap = compute_map(plant, aero, field_, resolution_m=resolution,
+                       band_mps=DEFAULT_BAND_MPS if band is None else band, **slice_for(wind_cfg, field_))
+    speed = f", U0 {wind_cfg.ojf_ramp.speed_mps:g} m/s" if wind_cfg.type == "ojf_ramp" else ""
+    try:
+        draw_map(fmap, out_png, title=f"{plant.name} in {Path(str(wind)).stem}{speed}: white = zero-throttle hover")
+    except ImportError:
+        out.print("matplotlib is not installed (pip install 'saos-companion[plots]'): no PNG written")
+    else:
+        out.print(f"wrote {out_png}")
+    s = fmap.summary()
+    out.print(f"flyable slice area {s['flyable_area_m2']:.2f} m^2: zero-throttle feasible {s['feasible_area_m2']:.2f} "
+              f"m^2, too much updraft {s['too_much_area_m2']:.2f} m^2, too little {s['too_little_area_m2']:.2f} m^2 "
+              f"(band +-{fmap.band_mps:g} m/s)")
+    if "along_min_m" not in s:
+        out.print("no zero-throttle feasible point: this aircraft cannot wind-hover in this field without throttle")
+        return 0
+    out.print(f"feasible region: along the axis {s['along_min_m']:.2f} .. {s['along_max_m']:.2f} m, height "
+              f"{s['height_min_m']:.2f} .. {s['height_max_m']:.2f} m above the floor")
+    stations = s["stations"]
+    keys = sorted(stations)
+    step = max(len(keys) // 8, 1)
+    for a in keys[::step]:
+        lo, hi = stations[a]
+        out.print(f"  at {a:+.2f} m: height {lo:.2f} .. {hi:.2f} m")
+    return 0
+
+
+def _sweep_values(args: argparse.Namespace) -> dict[str, Any]:
+    import yaml
+    values: dict[str, Any] = {}
+    for key, attr in (("aircraft", "aircraft"), ("plant", "plant"), ("wind", "wind"), ("presets", "presets"),
+                      ("axes", "axes"), ("references", "refs"), ("duration_s", "duration"), ("seed", "seed"),
+                      ("initial", "initial")):
+        v = getattr(args, attr, None)
+        if v is not None:
+            values[key] = v
+    for item in args.set:
+        if "=" not in item:
+            raise ConfigError([f"--set {item}: expected KEY=VALUE"])
+        key, raw = item.split("=", 1)
+        try:
+            values[key.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ConfigError([f"--set {item}: {raw!r} is not a value"]) from None
+    return values
+
+
+def _fmt(v: float, digits: int) -> str:
+    return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def print_tables(result, out: Console) -> None:
+    from .report import group_label, summarise
+    for sr in result.settings:
+        sw = sr.setting.sweep
+        table = Table(title=f"{sr.setting.aircraft.airframe.name} - {sr.refs.shape[1]} references x "
+                            f"{sw.duration_s:g} s, start {sw.initial} - {sr.setting.label}")
+        for col in ("configuration", "conv. rate", "div. rate", "div: std/stall/left", "mean STD [m]",
+                    "mean throttle", "RMS roll", "RMS lateral", "reduced alloc.", "|offset| along/across/up"):
+            table.add_column(col, justify="right" if col != "configuration" else "left")
+        for row in summarise(sr):
+            table.add_row(group_label(row["preset"], row["variant"]), f"{row['converged_pct']:.1f} %",
+                          f"{row['diverged_pct']:.1f} %",
+                          f"{row['diverged_std']}/{row['diverged_stall']}/{row['diverged_left']}",
+                          _fmt(row["mean_std_m"], 4), _fmt(row["mean_throttle_pct"], 1) + " %",
+                          _fmt(row["rms_roll_deg"], 2) + " deg", _fmt(row["rms_lateral_mm"], 1) + " mm",
+                          _fmt(row["reduced_pct"], 0) + " %",
+                          f"{_fmt(row['offset_along_cm'], 1)}/{_fmt(row['offset_across_cm'], 1)}/"
+                          f"{_fmt(row['offset_up_cm'], 1)} cm")
+        out.print(table)
+        out.print(f"flown in {sr.wall_s:.1f} s wall for {sr.metrics['diverged'].size} runs x {sw.duration_s:g} s "
+                  f"= {sr.metrics['diverged'].size * sw.duration_s / max(sr.wall_s, 1e-9):.0f}x real time")
+
+
+def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
+    from .report import write_outputs
+    from .sweep import load_sweep_params, parse_vary, resolve_settings, run_sweep
+    values = _sweep_values(args)
+    base = load_sweep_params(values)
+    settings = resolve_settings(base, parse_vary(args.vary), values)
+    out_dir = Path(args.out) if args.out else Path(datetime.datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
+    runs = sum(1 for _ in settings)
+    out.print(f"{runs} setting(s) x {base.references} references x {base.duration_s:g} s; writing to {out_dir}")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
+        tasks = [bar.add_task(s.label, total=s.sweep.duration_s) for s in settings]
+
+        def progress(i: int, t: float) -> None:
+            bar.update(tasks[i], completed=t)
+
+        result = run_sweep(settings, progress)
+    print_tables(result, out)
+    try:
+        written = write_outputs(result, out_dir, plots=not args.no_plots)
+    except ImportError:
+        written = write_outputs(result, out_dir, plots=False)
+        out.print("matplotlib is not installed (pip install 'saos-companion[plots]'): CSV and JSON only")
+    out.print("wrote " + ", ".join(str(p) for p in written))
+    return 0

@@ -1,0 +1,195 @@
+"""What a sweep says: the Table-I rows, one CSV line per run, a JSON summary and the PNGs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .sweep import SettingResult, SweepResult
+
+RUN_COLUMNS = ("converged", "diverged", "reason", "diverged_at_s", "mean_std_m", "mean_throttle", "last_std_m",
+               "last_throttle", "rms_roll_rad", "rms_lateral_m", "reduced_share", "offset_along_m",
+               "offset_across_m", "offset_up_m")
+
+
+def _nanmean(values: np.ndarray) -> float:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(np.nanmean(values)) if values.size else float("nan")
+
+
+def group_label(preset: str, variant: str) -> str:
+    return preset if variant == "-" else f"{preset} ({variant})"
+
+
+def summarise(result: SettingResult) -> list[dict[str, Any]]:
+    """One row per preset/variant: the paper's rates, then statistics of the non-diverged runs."""
+    m = result.metrics
+    rows = []
+    for g in result.groups:
+        sl = g.rows
+        div, conv = m["diverged"][sl], m["converged"][sl]
+        keep = ~div
+        reasons = m["reason"][sl]
+        n = int(div.size)
+        rows.append({
+            "setting": result.setting.label, "preset": g.preset, "variant": g.variant,
+            "runs": n, "converged_pct": 100.0 * conv.sum() / n, "diverged_pct": 100.0 * div.sum() / n,
+            "diverged_std": int((reasons == "std").sum()), "diverged_stall": int((reasons == "stall").sum()),
+            "diverged_left": int((reasons == "left").sum()),
+            "mean_std_m": _nanmean(m["mean_std_m"][sl][keep]),
+            "mean_throttle_pct": 100.0 * _nanmean(m["mean_throttle"][sl][keep]),
+            "rms_roll_deg": math.degrees(_nanmean(m["rms_roll_rad"][sl][keep])),
+            "rms_lateral_mm": 1000.0 * _nanmean(m["rms_lateral_m"][sl][keep]),
+            "reduced_pct": 100.0 * _nanmean(m["reduced_share"][sl][keep]),
+            "offset_along_cm": 100.0 * _nanmean(np.abs(m["offset_along_m"][sl][keep])),
+            "offset_across_cm": 100.0 * _nanmean(np.abs(m["offset_across_m"][sl][keep])),
+            "offset_up_cm": 100.0 * _nanmean(np.abs(m["offset_up_m"][sl][keep])),
+        })
+    return rows
+
+
+def write_runs_csv(result: SweepResult, path: Path) -> None:
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["setting", "preset", "variant", "reference", "ref_x_m", "ref_y_m", "ref_z_m", "start_x_m",
+                    "start_y_m", "start_z_m", *RUN_COLUMNS])
+        for sr in result.settings:
+            m = sr.metrics
+            for g in sr.groups:
+                for j, row in enumerate(range(g.rows.start, g.rows.stop)):
+                    values = []
+                    for col in RUN_COLUMNS:
+                        v = m[col][row]
+                        values.append(v if isinstance(v, str) else (int(v) if isinstance(v, (bool, np.bool_))
+                                                                     else f"{float(v):.6g}"))
+                    w.writerow([sr.setting.label, g.preset, g.variant, j, *(f"{v:.4f}" for v in sr.refs[:, j]),
+                                *(f"{v:.4f}" for v in sr.starts[:, j]), *values])
+
+
+def write_summary_json(result: SweepResult, path: Path, extra: dict[str, Any] | None = None) -> None:
+    doc = {"settings": [], **(extra or {})}
+    for sr in result.settings:
+        doc["settings"].append({
+            "label": sr.setting.label, "values": sr.setting.values, "wall_s": sr.wall_s,
+            "references": sr.refs.shape[1], "duration_s": sr.setting.sweep.duration_s,
+            "rows": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
+                     for row in summarise(sr)],
+            "window_std_mean_m": {group_label(g.preset, g.variant): _window_means(sr, g, "window_std_m")
+                                  for g in sr.groups},
+            "window_throttle_mean": {group_label(g.preset, g.variant): _window_means(sr, g, "window_throttle")
+                                     for g in sr.groups},
+        })
+    path.write_text(json.dumps(doc, indent=1, default=_json_default), encoding="utf-8")
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    return str(obj)
+
+
+def _window_means(sr: SettingResult, g, key: str) -> list[float | None]:
+    values = sr.metrics[key][g.rows][~sr.metrics["diverged"][g.rows]]
+    out = []
+    for k in range(values.shape[1]):
+        v = _nanmean(values[:, k])
+        out.append(None if not math.isfinite(v) else v)
+    return out
+
+
+# --- plots ---------------------------------------------------------------------------------
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_over_time(sr: SettingResult, path: Path, key: str, ylabel: str, scale: float = 1.0) -> None:
+    plt = _plt()
+    p = sr.setting.sweep.protocol
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    for g in sr.groups:
+        means = _window_means(sr, g, key)
+        t = [p.drop_s + (k + 0.5) * p.window_s for k in range(len(means))]
+        ax.plot(t, [np.nan if v is None else v * scale for v in means], marker="o", ms=3,
+                label=group_label(g.preset, g.variant))
+    ax.set_xlabel("time [s] (window centres; first %g s dropped)" % p.drop_s)
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"non-diverged runs, {sr.refs.shape[1]} references ({sr.setting.label})", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def pick_trajectory_pair(sr: SettingResult) -> tuple[int, Any, Any] | None:
+    """A reference where BASE did worst and SAOS converged (the paper's Fig. 7 situation)."""
+    groups = {(g.preset, g.variant): g for g in sr.groups}
+    base = next((g for (p, _), g in groups.items() if p == "BASE"), None)
+    saos = next((g for (p, _), g in groups.items() if p in ("AOS-E-SW", "SAOS")), None)
+    if base is None or saos is None:
+        return None
+    m = sr.metrics
+    base_bad = m["diverged"][base.rows].astype(float) * 10.0 + np.nan_to_num(m["mean_std_m"][base.rows], nan=1.0)
+    saos_ok = m["converged"][saos.rows]
+    score = np.where(saos_ok, base_bad, base_bad - 100.0)
+    return int(np.argmax(score)), base, saos
+
+
+def plot_trajectories(sr: SettingResult, fmap, path: Path) -> str:
+    from .feasibility import draw_map
+    pick = pick_trajectory_pair(sr)
+    if pick is None:
+        draw_map(fmap, path, title="excess updraft (no BASE/SAOS pair in this sweep)")
+        return "no BASE/SAOS pair"
+    j, base, saos = pick
+    c, s = math.cos(sr.axis_heading_rad), math.sin(sr.axis_heading_rad)
+    floor = float(fmap.z_ned.flat[0] + fmap.height_m[0])
+    lines = []
+    for g in (base, saos):
+        row = g.rows.start + j
+        xyz = sr.trajectory[:, :, row].astype(float)
+        stop = sr.metrics["diverged_at_s"][row]
+        if math.isfinite(stop):
+            xyz = xyz[sr.trajectory_t <= stop]
+        lines.append((group_label(g.preset, g.variant) + (" (diverged)" if math.isfinite(stop) else ""),
+                      xyz[:, 0] * c + xyz[:, 1] * s, floor - xyz[:, 2]))
+    ref = sr.refs[:, j]
+    draw_map(fmap, path, title=f"reference {j}: BASE vs SAOS on the excess-updraft map",
+             trajectories=lines, references=[("ref", ref[0] * c + ref[1] * s, floor - ref[2])])
+    return f"reference {j}"
+
+
+def write_outputs(result: SweepResult, out_dir: Path, plots: bool = True) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = [out_dir / "runs.csv", out_dir / "summary.json"]
+    write_runs_csv(result, written[0])
+    write_summary_json(result, written[1], {"wall_s": result.wall_s})
+    if not plots:
+        return written
+    from .feasibility import compute_map, slice_for
+    from .wind import steady_wind
+    for i, sr in enumerate(result.settings):
+        suffix = "" if len(result.settings) == 1 else f"_{i + 1}"
+        std_png, thr_png, traj_png = (out_dir / f"{name}{suffix}.png" for name in
+                                      ("std_over_time", "throttle_over_time", "trajectories"))
+        plot_over_time(sr, std_png, "window_std_m", "mean 3-D position STD [m]")
+        plot_over_time(sr, thr_png, "window_throttle", "mean throttle [%]", scale=100.0)
+        field_ = steady_wind(sr.setting.wind_cfg)
+        fmap = compute_map(sr.setting.plant, sr.setting.aero, field_, band_mps=sr.setting.sweep.feasible_band_mps,
+                           **slice_for(sr.setting.wind_cfg, field_))
+        plot_trajectories(sr, fmap, traj_png)
+        written += [std_png, thr_png, traj_png]
+    return written
