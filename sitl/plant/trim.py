@@ -36,6 +36,7 @@ class Trim:
     thrust_n: np.ndarray
     aoa_rad: np.ndarray
     feasible: np.ndarray     # False: no AoA below stall carries the weight there
+    balanced: np.ndarray     # True: a real equilibrium (False also where there is too much updraft)
 
 
 def _flow(wind):
@@ -69,6 +70,12 @@ class _Balance:
         t = np.where(faded <= self.fade_thrust, faded, (wing - GRAVITY_MPS2 * np.sin(gamma)) / cos_a)
         return np.maximum(t, 0.0)
 
+    def along(self, alpha, speed2, gamma, thrust):
+        _, cd = self.aero.coefficients(alpha)
+        throttle_fade = np.clip(1.0 - thrust / self.fade_thrust, 0.0, 1.0)
+        drag = (self.q_coeff * cd + self.prop_coeff * throttle_fade) * speed2
+        return thrust * np.cos(alpha) - drag + GRAVITY_MPS2 * np.sin(gamma)
+
     def across(self, alpha, speed2, gamma, thrust):
         cl, _ = self.aero.coefficients(alpha)
         return self.q_coeff * speed2 * cl + thrust * np.sin(alpha) - GRAVITY_MPS2 * np.cos(gamma)
@@ -95,7 +102,8 @@ def hover_trim(cfg: PlantConfig, aero: PlantAero, wind) -> Trim:
     alpha = _bisect(f, ALPHA_LOW_RAD, aero.alpha_stall_rad, n).reshape(speed2.shape)
     feasible = f(np.full(speed2.shape, aero.alpha_stall_rad)) >= 0.0
     thrust = bal.thrust(alpha, speed2, gamma)
-    return Trim(alpha - gamma, yaw, thrust * bal.mass, alpha, feasible)
+    balanced = feasible & (np.abs(bal.along(alpha, speed2, gamma, thrust)) < 1e-6)
+    return Trim(alpha - gamma, yaw, thrust * bal.mass, alpha, feasible, balanced)
 
 
 def excess_updraft(cfg: PlantConfig, aero: PlantAero, wind) -> np.ndarray:

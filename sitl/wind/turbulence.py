@@ -79,7 +79,7 @@ class TurbulentWind:
                                           self.next_gust)
             age = t - self.gust_start
             active = (age >= 0.0) & (age <= p.gust_duration_s)
-            shape = np.where(active, 0.5 * (1.0 - np.cos(2.0 * math.pi * np.clip(age, 0, None) / p.gust_duration_s)),
+            shape = np.where(active, 0.5 * (1.0 - np.cos(2.0 * math.pi * np.clip(age, 0.0, p.gust_duration_s) / p.gust_duration_s)),
                              0.0) * self.gust_sign
             horiz = np.maximum(np.sqrt(un * un + ue * ue), 1e-9)
             along = p.gust_along_wind_mps * shape
