@@ -89,10 +89,7 @@ def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), referenc
     band = m.band_mps
     levels = [-1.5, -1.0, -0.5, -0.25, -band, band, 0.25, 0.5, 1.0, 1.5]
     colors = ["#08306b", "#2171b5", "#6baed6", "#c6dbef", "#ffffff", "#fcbba1", "#fb6a4a", "#cb181d", "#67000d"]
-    cmap = ListedColormap(colors)
-    cmap.set_bad("#bdbdbd")
-    cmap.set_under(colors[0])
-    cmap.set_over(colors[-1])
+    cmap = ListedColormap(colors).with_extremes(bad="#bdbdbd", under=colors[0], over=colors[-1])
     norm = BoundaryNorm(levels, cmap.N)
     fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
     mesh = ax.pcolormesh(m.along_m, m.height_m, np.ma.masked_invalid(m.excess_mps), cmap=cmap, norm=norm,
