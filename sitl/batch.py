@@ -10,6 +10,7 @@ reported; observers see every controller tick.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -114,14 +115,17 @@ class BatchFlight:
         self.active &= ~new
 
     def run(self, duration_s: float, observers: Sequence[Callable[[Tick], None]] = (),
-            progress: Callable[[float], None] | None = None) -> None:
+            progress: Callable[[float], None] | None = None, timings: dict[str, list[int]] | None = None) -> None:
+        """Fly ``duration_s``; ``timings`` (if given) collects ns per controller tick and per plant step."""
         steps = int(round(duration_s / self.dt))
         next_ctrl = 0.0
         stall_limit = self.aero.alpha_stall_rad
         s = self.plant.state
         report_every = max(steps // 200, 1)
+        clock = time.perf_counter_ns
         for k in range(steps):
             t = k * self.dt
+            t0 = clock() if timings is not None else 0
             if t >= next_ctrl - 1e-9:
                 self.t = t
                 self._control()
@@ -131,11 +135,17 @@ class BatchFlight:
                 tick = Tick(t, s, self.throttle, self.reduced, self.plant.outputs.aoa_rad, self.active)
                 for obs in observers:
                     obs(tick)
+                if timings is not None:
+                    t1 = clock()
+                    timings["control"].append(t1 - t0)
+                    t0 = t1
             wind = self.wind.components(t, s.x, s.y, s.z)
             out = self.plant.step(self.dt, wind, *self.cmd, active=self.active)
             self.stalled_for = np.where(out.aoa_rad > stall_limit, self.stalled_for + self.dt, 0.0)
             self.freeze(self.stalled_for > self.stall_time_s, "stall")
             self.sensors.record(s, out)
+            if timings is not None:
+                timings["plant"].append(clock() - t0)
             if progress is not None and k % report_every == 0:
                 progress((k + 1) * self.dt)
         self.t = steps * self.dt

@@ -290,7 +290,8 @@ def plan_groups(presets: list[str], variants: list[str], m: int) -> list[Group]:
 
 
 def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
-                progress: Callable[[float], None] | None = None) -> SettingResult:
+                progress: Callable[[float], None] | None = None,
+                timings: dict[str, list[int]] | None = None) -> SettingResult:
     import time
     sw = setting.sweep
     m = refs.shape[1]
@@ -325,7 +326,7 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
         ticks[0] += 1
 
     t0 = time.perf_counter()
-    flight.run(sw.duration_s, [observe], progress)
+    flight.run(sw.duration_s, [observe], progress, timings)
     result = metrics.finish(sw.duration_s)
     return SettingResult(setting, refs, starts, groups, result, np.array(traj_t), np.array(traj), heading,
                          time.perf_counter() - t0)
