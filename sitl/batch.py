@@ -24,6 +24,7 @@ from .plant.aero import PlantAero
 from .plant.config import PlantConfig
 from .plant.point_mass import PlantState, PointMassPlant
 from .plant.trim import Trim
+from .noise import SharedNoise
 from .sensors import Sensors
 
 
@@ -58,7 +59,7 @@ class BatchFlight:
     def __init__(self, aircraft: AircraftConfig, plant_cfg: PlantConfig, aero: PlantAero, wind,
                  refs_ned: np.ndarray, headings_rad: np.ndarray, state: PlantState,
                  presets: Sequence[str], axes: Sequence[str], sim: SimParams = SimParams(), seed: int = 0,
-                 stall_time_s: float = 0.2):
+                 stall_time_s: float = 0.2, noise_streams: int | None = None):
         n = refs_ned.shape[1]
         self.n = n
         self.stall_time_s = stall_time_s
@@ -76,8 +77,8 @@ class BatchFlight:
         self.headings = headings_rad
         rng = np.random.default_rng(seed)
         self.sensors = Sensors(plant_cfg.sensors, n, sim.plant_rate_hz, aircraft.controller.gravity_mps2,
-                               seed=int(rng.integers(2**63)))
-        self.heading_rng = np.random.default_rng(int(rng.integers(2**63)))
+                               seed=int(rng.integers(2**63)), noise_streams=noise_streams)
+        self.heading_noise = SharedNoise(int(rng.integers(2**63)), n, noise_streams)
         self.heading_error = np.zeros(n)
         self.active = np.ones(n, dtype=bool)
         self.stalled_for = np.zeros(n)
@@ -97,7 +98,7 @@ class BatchFlight:
             return
         a = math.exp(-self.ctrl_dt / il.heading_disturbance_time_s)
         self.heading_error = a * self.heading_error + il.heading_disturbance_rad * math.sqrt(1 - a * a) * \
-            self.heading_rng.standard_normal(self.n)
+            self.heading_noise.normal()
 
     def _control(self) -> None:
         out = self.ctrl.step(self.sensors.read(), self.ref)

@@ -110,7 +110,14 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
     base = load_sweep_params(values)
     settings = resolve_settings(base, parse_vary(args.vary), values)
     out_dir = Path(args.out) if args.out else Path(datetime.datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
-    runs = sum(1 for _ in settings)
+    try:   # find out before a long sweep, not after it
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError([f"--out {out_dir}: cannot write there: {exc.strerror or exc}"]) from None
+    runs = len(settings)
     out.print(f"{runs} setting(s) x {base.references} references x {base.duration_s:g} s; writing to {out_dir}")
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:

@@ -13,6 +13,7 @@ import numpy as np
 from saos_companion.control.frames import ned_acceleration_from_imu, quat_from_zxy
 from saos_companion.control.indi import ControllerInput
 
+from .noise import SharedNoise
 from .plant.config import SensorParams
 from .plant.point_mass import Outputs, PlantState
 
@@ -38,11 +39,12 @@ class DelayLine:
 
 
 class Sensors:
-    def __init__(self, params: SensorParams, n: int, plant_rate_hz: float, gravity_mps2: float, seed: int = 0):
+    def __init__(self, params: SensorParams, n: int, plant_rate_hz: float, gravity_mps2: float, seed: int = 0,
+                 noise_streams: int | None = None):
         self.p = params
         self.n = n
         self.g = gravity_mps2
-        self.rng = np.random.default_rng(seed)
+        self.noise = SharedNoise(seed, n, noise_streams)
 
         def steps(latency_s: float) -> int:
             return int(round(latency_s * plant_rate_hz))
@@ -60,7 +62,8 @@ class Sensors:
     def _noisy(self, values: np.ndarray, sigma: float) -> np.ndarray:
         if sigma <= 0.0:
             return values
-        return values + sigma * self.rng.standard_normal(values.shape)
+        draw = self.noise.normal(values.shape[0] if values.ndim == 2 else None)
+        return values + sigma * draw
 
     def read(self) -> ControllerInput:
         p = self.p

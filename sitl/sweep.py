@@ -297,7 +297,7 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
     m = refs.shape[1]
     groups = plan_groups(sw.preset_list(), sw.variants(setting.aircraft), m)
     n = m * len(groups)
-    field_ = build_wind(setting.wind_cfg, n=n, seed=sw.seed + 1)
+    field_ = build_wind(setting.wind_cfg, n=n, seed=sw.seed + 1, streams=m)   # paired over presets
     R = np.tile(refs, (1, len(groups)))
     S = np.tile(starts, (1, len(groups)))
     presets = [g.preset for g in groups for _ in range(m)]
@@ -307,7 +307,7 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
     heading = _axis_heading(setting, steady)
     flight = BatchFlight(setting.aircraft, setting.plant, setting.aero, field_, R, np.full(n, heading),
                          initial_state(trim, S), presets, axes, sw.sim, seed=sw.seed + 2,
-                         stall_time_s=sw.protocol.stall_time_s)
+                         stall_time_s=sw.protocol.stall_time_s, noise_streams=m)
     metrics = Metrics(sw.protocol, R, heading, sw.duration_s)
     every = max(int(round(1.0 / (TRAJECTORY_RATE_HZ * setting.aircraft.controller.period_s))), 1)
     traj_t: list[float] = []

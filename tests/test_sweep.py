@@ -155,6 +155,7 @@ def test_map_of_a_cfd_grid_export_matches_the_analytic_field(tmp_path, capsys):
     (["sweep", "--wind", "/nonexistent/w.yaml"], "no such file"),
     (["sweep", "--initial", "sideways"], "expected one of displaced, trim, common"),
     (["sitl", "map", "--resolution", "0"], "--resolution"),
+    (["sweep", "--refs", "2", "--out", "/proc/nope"], "cannot write there"),
 ])
 def test_bad_sweep_input_is_one_line_and_exit_2(argv, message, capsys):
     assert main(argv) == 2
@@ -168,3 +169,15 @@ def test_sitl_params_lists_plant_wind_and_sweep_tunables(capsys):
     for key in ("propulsion.propeller_drag_coefficient", "ojf_ramp.speed_mps", "protocol.converge_std_m",
                 "inner_loop.max_bank_deg"):
         assert key in text
+
+
+def test_a_run_does_not_depend_on_the_other_presets_in_its_batch():
+    """Noise is drawn per reference and shared by the presets (paired comparison), so BASE flies the
+    same with or without SAOS beside it — with sensor noise, turbulence and heading errors on."""
+    knobs = parse_vary(["wind.turbulence.intensity=0.01", "plant.inner_loop.heading_disturbance_deg=2"])
+    alone = run_sweep(resolve_settings(load_sweep_params({**SMALL, "presets": "BASE"}), knobs))
+    mixed = run_sweep(resolve_settings(load_sweep_params({**SMALL, "presets": "SAOS,BASE"}), knobs))
+    a, b = alone.settings[0], mixed.settings[0]
+    rows = b.groups[1].rows
+    assert b.groups[1].preset == "BASE"
+    assert np.array_equal(a.trajectory[:, :, :5], b.trajectory[:, :, rows])

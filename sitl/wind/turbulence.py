@@ -17,6 +17,8 @@ import numpy as np
 
 from saos_companion.params import param
 
+from ..noise import SharedNoise
+
 
 @dataclass(frozen=True)
 class TurbulenceParams:
@@ -39,11 +41,12 @@ class TurbulenceParams:
 class TurbulentWind:
     """``base`` plus turbulence and gusts for ``n`` aircraft (rows of the position arrays)."""
 
-    def __init__(self, base, params: TurbulenceParams, n: int, seed: int = 0):
+    def __init__(self, base, params: TurbulenceParams, n: int, seed: int = 0, streams: int | None = None):
+        """``streams`` < n: rows i and i + streams share their random draws (``sitl.noise``)."""
         self.base = base
         self.p = params
         self.n = n
-        self.rng = np.random.default_rng(seed)
+        self.noise = SharedNoise(seed, n, streams)
         self.state = np.zeros((3, n))       # unit-variance OU state per axis
         self.t_last: float | None = None
         self.gust_start = np.full(n, -np.inf)
@@ -53,7 +56,7 @@ class TurbulentWind:
     def _draw_gap(self, t0: np.ndarray) -> np.ndarray:
         if self.p.gust_rate_per_min <= 0.0:
             return np.full(self.n, np.inf)
-        return t0 + self.rng.exponential(60.0 / self.p.gust_rate_per_min, self.n)
+        return t0 + self.noise.exponential(60.0 / self.p.gust_rate_per_min)
 
     def inside(self, x, y, z):
         return self.base.inside(x, y, z)
@@ -67,14 +70,14 @@ class TurbulentWind:
         if p.intensity > 0.0:
             tau = p.length_scale_m / np.maximum(speed, 0.1)
             decay = np.exp(-dt / tau)
-            self.state = decay * self.state + np.sqrt(1.0 - decay * decay) * self.rng.standard_normal((3, self.n))
+            self.state = decay * self.state + np.sqrt(1.0 - decay * decay) * self.noise.normal(3)
             sigma = p.intensity * speed
             un, ue, ud = un + sigma * self.state[0], ue + sigma * self.state[1], ud + sigma * self.state[2]
         if p.gust_rate_per_min > 0.0:
             starting = t >= self.next_gust
             if np.any(starting):
                 self.gust_start = np.where(starting, t, self.gust_start)
-                self.gust_sign = np.where(starting, self.rng.choice((-1.0, 1.0), self.n), self.gust_sign)
+                self.gust_sign = np.where(starting, self.noise.sign(), self.gust_sign)
                 self.next_gust = np.where(starting, self._draw_gap(np.full(self.n, t)) + p.gust_duration_s,
                                           self.next_gust)
             age = t - self.gust_start
