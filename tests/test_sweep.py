@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from saos_companion.cli import main
-from saos_companion.params import ConfigError
 from sitl.feasibility import compute_map, slice_for
 from sitl.plant.trim import hover_trim
 from sitl.report import summarise
