@@ -1,0 +1,1 @@
+"""The simulated aircraft: its file (``config``), its wing (``aero``), the point mass, hover trim."""
