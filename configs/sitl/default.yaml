@@ -1,0 +1,11 @@
+# The simulated autopilot `saos sitl` runs (every key: `saos sitl params`).
+flavour: px4                 # or ardupilot
+aircraft: eclipson_c
+wind: ojf_ramp
+start_ned_m: [1.1, 0.0, -2.8]   # on the crest of the Eclipson's zero-throttle arc at 10.5 m/s
+plant_rate_hz: 300
+link:
+  bind_host: 127.0.0.1
+  companion_port: 14540
+  gcs_port: 14550
+  system_id: 1

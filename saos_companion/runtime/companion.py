@@ -1,0 +1,344 @@
+"""The companion: telemetry in, the SAOS controller at a fixed rate, setpoints out — when safe.
+
+One ``tick`` is one control step: the inputs assembled from the freshest validated telemetry, the
+supervisor's decision, the controller step, and a SET_ATTITUDE_TARGET only while the supervisor is
+ENGAGING/ENGAGED and the output is finite. ``run`` calls ``tick`` on a monotonic deadline schedule
+(no drift: deadlines are start + k * period; a late tick is counted as an overrun and the schedule
+skips ahead rather than bursting), draining the link while it waits so every message is stamped
+when it arrives.
+
+In flight the preset and the reference can be changed from an RC switch (RC_CHANNELS), by a ground
+station (COMMAND_LONG MAV_CMD_USER_1 = preset index, MAV_CMD_USER_2 = reference x, y, z; or
+PARAM_SET of SAOS_PRESET, SAOS_REF_X/Y/Z on our component), and from the terminal; every change is
+an event.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Callable
+
+from ..config import load_aircraft_config
+from ..control.indi import MODE_NAMES, Reference, SaosController
+from ..control.presets import PAPER_PRESETS, PRESETS
+from .config import CompanionConfig
+from .flavours import flavour_of_autopilot
+from .link import MavLink, mav
+from .supervisor import Situation, State, Supervisor
+from .telemetry import TelemetryStore
+
+HEARTBEAT_TIMEOUT_S = 3.0
+SPIN_NS = 300_000          # busy-wait the last 0.3 ms before a deadline (sleep is coarser than that)
+HISTORY = 360_000          # samples kept for the summary (one hour at 100 Hz)
+USER_CMD_PRESET = mav.MAV_CMD_USER_1
+USER_CMD_REFERENCE = mav.MAV_CMD_USER_2
+PARAMS = ("SAOS_PRESET", "SAOS_REF_X", "SAOS_REF_Y", "SAOS_REF_Z")
+
+
+@dataclass
+class Event:
+    t_s: float
+    source: str
+    text: str
+
+
+@dataclass
+class TickSample:
+    t_s: float
+    state: str
+    preset: str
+    mode: str
+    position: tuple[float, float, float] | None
+    throttle: float | None
+    sent: bool
+
+
+@dataclass
+class LoopStats:
+    ticks: int = 0
+    overruns: int = 0
+    period_error_us: deque = field(default_factory=lambda: deque(maxlen=200_000))
+    latency_us: deque = field(default_factory=lambda: deque(maxlen=200_000))
+    step_us: deque = field(default_factory=lambda: deque(maxlen=200_000))
+
+
+class Companion:
+    def __init__(self, cfg: CompanionConfig, link: MavLink | None = None,
+                 on_event: Callable[[Event], None] | None = None):
+        self.cfg = cfg
+        self.aircraft = load_aircraft_config(cfg.aircraft)
+        self.preset = (cfg.preset or self.aircraft.controller.preset).upper()
+        if self.preset not in PRESETS:
+            raise ValueError(f"unknown preset {self.preset!r}")
+        self.ctrl = SaosController(self.aircraft, preset=self.preset)
+        self.period_ns = int(round(1e9 / self.aircraft.controller.rate_hz))
+        self.telemetry = TelemetryStore(cfg.safety, self.aircraft.controller.gravity_mps2)
+        self.supervisor = Supervisor(cfg.engage.mode, cfg.engage.lead_s, cfg.engage.reengage)
+        self.link = link if link is not None else MavLink(cfg.link)
+        self.ref = Reference(tuple(cfg.reference_ned_m), cfg.heading_rad)
+        self.on_event = on_event
+        self.t0_ns = time.monotonic_ns()
+        self.events: list[Event] = []
+        self.samples: deque[TickSample] = deque(maxlen=HISTORY)
+        self.stats = LoopStats()
+        self.flavour = None
+        self.autopilot_mode = 0
+        self.autopilot_armed = False
+        self.heartbeat_ns: int | None = None
+        self.engage_requested = False
+        self.mode_requested = False
+        self.next_heartbeat_ns = 0
+        self.rc_band: str | None = None
+        self.last_output = None
+        self.output_ok = True
+        self.streams_requested = False
+        self.stop_event = threading.Event()
+
+    # --- events and in-flight changes -----------------------------------------------------
+
+    def now_s(self, t_ns: int | None = None) -> float:
+        return ((time.monotonic_ns() if t_ns is None else t_ns) - self.t0_ns) / 1e9
+
+    def event(self, source: str, text: str) -> None:
+        e = Event(self.now_s(), source, text)
+        self.events.append(e)
+        if self.on_event:
+            self.on_event(e)
+
+    def set_preset(self, name: str, source: str) -> bool:
+        name = name.upper()
+        if name not in PRESETS:
+            self.event(source, f"refused unknown preset {name!r}")
+            return False
+        if name != self.preset:
+            self.ctrl.set_preset(name)
+            self.event(source, f"preset {self.preset} -> {name}")
+            self.preset = name
+        return True
+
+    def move_reference(self, x: float, y: float, z: float, source: str) -> bool:
+        b = self.cfg.safety.flight_box_ned_m
+        new = tuple(old if not math.isfinite(v) else float(v) for v, old in zip((x, y, z), self.ref.position_ned_m))
+        if not (b[0] <= new[0] <= b[1] and b[2] <= new[1] <= b[3] and b[4] <= new[2] <= b[5]):
+            self.event(source, f"refused reference {new}: outside the flight box")
+            return False
+        self.ref = Reference(new, self.ref.heading_rad)
+        self.event(source, f"reference -> ({new[0]:.2f}, {new[1]:.2f}, {new[2]:.2f}) m")
+        return True
+
+    def request_engage(self) -> None:
+        """Engage: request mode — start the setpoint stream, then ask for the mode."""
+        self.engage_requested = True
+        self.event("operator", "engage requested")
+
+    # --- incoming -------------------------------------------------------------------------
+
+    def _handle(self, rx) -> None:
+        m, kind = rx.msg, rx.msg.get_type()
+        if rx.from_autopilot:
+            if kind == "HEARTBEAT":
+                self._on_heartbeat(m, rx.t_ns)
+            elif kind == "RC_CHANNELS":
+                self.telemetry.update(m, rx.t_ns)
+                self._rc_switch()
+            else:
+                self.telemetry.update(m, rx.t_ns)
+        if rx.to_us:
+            if kind == "COMMAND_LONG":
+                self._on_command(m)
+            elif kind == "PARAM_SET":
+                self._on_param_set(m)
+            elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ"):
+                self._send_params()
+
+    def _on_heartbeat(self, m, t_ns: int) -> None:
+        f = flavour_of_autopilot(m.autopilot)
+        if f is None:
+            return
+        if self.flavour is None:
+            self.event("link", f"autopilot {f.name} (system {self.cfg.link.autopilot_system})")
+        self.flavour = f
+        if m.custom_mode != self.autopilot_mode and self.heartbeat_ns is not None:
+            self.event("autopilot", f"mode {f.mode_name(self.autopilot_mode)} -> {f.mode_name(m.custom_mode)}")
+        self.autopilot_mode = m.custom_mode
+        self.autopilot_armed = bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        self.heartbeat_ns = t_ns
+
+    def _rc_switch(self) -> None:
+        sw = self.cfg.switch
+        if sw.rc_channel <= 0 or self.telemetry.rc is None:
+            return
+        pwm = self.telemetry.rc.value[sw.rc_channel - 1]
+        if not pwm or pwm == 65535:
+            return
+        band = "low" if pwm < sw.rc_low_max_us else "high" if pwm > sw.rc_high_min_us else "mid"
+        if band != self.rc_band:
+            if self.rc_band is not None and band != "mid":
+                self.set_preset(sw.rc_low_preset if band == "low" else sw.rc_high_preset, f"rc{sw.rc_channel}")
+            self.rc_band = band
+
+    def _on_command(self, m) -> None:
+        if m.command == USER_CMD_PRESET:
+            i = int(m.param1) if math.isfinite(m.param1) else -1
+            ok = 0 <= i < len(PAPER_PRESETS) and self.set_preset(PAPER_PRESETS[i], "mavlink")
+            self.link.ack(m, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
+        elif m.command == USER_CMD_REFERENCE:
+            ok = self.move_reference(m.param1, m.param2, m.param3, "mavlink")
+            self.link.ack(m, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
+        else:
+            self.link.ack(m, mav.MAV_RESULT_UNSUPPORTED)
+
+    def _param_values(self) -> dict[str, float]:
+        x, y, z = self.ref.position_ned_m
+        return {"SAOS_PRESET": float(PAPER_PRESETS.index(self.preset) if self.preset in PAPER_PRESETS else 5),
+                "SAOS_REF_X": x, "SAOS_REF_Y": y, "SAOS_REF_Z": z}
+
+    def _send_params(self) -> None:
+        values = self._param_values()
+        for i, name in enumerate(PARAMS):
+            self.link.param_value(name, values[name], i, len(PARAMS))
+
+    def _on_param_set(self, m) -> None:
+        name = m.param_id.rstrip("\x00") if isinstance(m.param_id, str) else m.param_id.decode().rstrip("\x00")
+        if name == "SAOS_PRESET":
+            i = int(m.param_value) if math.isfinite(m.param_value) else -1
+            if 0 <= i < len(PAPER_PRESETS):
+                self.set_preset(PAPER_PRESETS[i], "mavlink-param")
+        elif name in ("SAOS_REF_X", "SAOS_REF_Y", "SAOS_REF_Z"):
+            xyz = [math.nan] * 3
+            xyz["XYZ".index(name[-1])] = m.param_value
+            self.move_reference(*xyz, "mavlink-param")
+        else:
+            return
+        values = self._param_values()
+        self.link.param_value(name, values[name], PARAMS.index(name), len(PARAMS))
+
+    # --- the step -------------------------------------------------------------------------
+
+    def _in_box(self) -> bool:
+        if self.telemetry.pose is None:
+            return True
+        b = self.cfg.safety.flight_box_ned_m
+        x, y, z = self.telemetry.pose.value[0]
+        return b[0] <= x <= b[1] and b[2] <= y <= b[3] and b[4] <= z <= b[5]
+
+    def accepting_mode(self) -> bool:
+        return self.flavour is not None and self.autopilot_mode == self.flavour.modes[self.flavour.accepting_mode]
+
+    def tick(self, now_ns: int | None = None) -> None:
+        for rx in self.link.drain():
+            self._handle(rx)
+        now_ns = time.monotonic_ns() if now_ns is None else now_ns
+        now_s = self.now_s(now_ns)
+        alive = self.heartbeat_ns is not None and now_ns - self.heartbeat_ns < HEARTBEAT_TIMEOUT_S * 1e9
+        if alive and not self.streams_requested and self.cfg.link.request_streams:
+            self.link.request_streams()
+            self.streams_requested = True
+        inp = self.telemetry.controller_input(now_ns)
+        problems = self.telemetry.problems(now_ns)
+        was_sending = self.supervisor.sending
+        situation = Situation(now_s, alive, inp is not None, problems, self._in_box(), self.output_ok,
+                              self.accepting_mode(), self.autopilot_armed, self.engage_requested,
+                              self.flavour is not None and self.flavour.name == "px4")
+        was_engaged = self.supervisor.state == State.ENGAGED
+        for text in self.supervisor.update(situation):
+            self.event("supervisor", text)
+        sent = False
+        out = None
+        if inp is not None:
+            throttle = self.telemetry.throttle.value if self.telemetry.throttle else 0.0
+            if self.supervisor.sending:
+                if not was_sending or (self.supervisor.state == State.ENGAGED and not was_engaged):
+                    # start from the current state; until ENGAGED the autopilot flew its own commands
+                    self.ctrl.reset(inp, throttle=throttle)
+                t_step = time.perf_counter_ns()
+                out = self.ctrl.step(inp, self.ref)
+                self.stats.step_us.append((time.perf_counter_ns() - t_step) / 1e3)
+                self.output_ok = bool(out.valid)
+                if not out.valid:
+                    situation.output_ok = False
+                    for text in self.supervisor.update(situation):
+                        self.event("supervisor", text)
+                elif self.link.setpoint(out.q, out.throttle):
+                    sent = True
+                    self.stats.latency_us.append((time.monotonic_ns() - self.telemetry.newest_input_ns()) / 1e3)
+            else:
+                self.ctrl.reset(inp, throttle=throttle)
+                self.output_ok = True
+        self._mode_requests(now_s, was_sending)
+        if now_ns >= self.next_heartbeat_ns:
+            self.link.heartbeat(active=self.supervisor.state != State.FAILSAFE)
+            self.next_heartbeat_ns = now_ns + int(1e9 / self.cfg.link.heartbeat_hz)
+        self.last_output = out
+        pose = self.telemetry.pose.value[0] if self.telemetry.pose else None
+        self.samples.append(TickSample(now_s, self.supervisor.state.value, self.preset,
+                                       MODE_NAMES.get(int(out.record.mode), "?") if out is not None else "-",
+                                       pose, out.throttle if out is not None and sent else None, sent))
+        self.stats.ticks += 1
+
+    def _mode_requests(self, now_s: float, was_sending: bool) -> None:
+        sv, f = self.supervisor, self.flavour
+        if f is None:
+            return
+        if sv.state == State.ENGAGING and sv.wants_mode_request(now_s) and not self.mode_requested:
+            self.link.set_mode(f.modes[f.accepting_mode], f.name)
+            self.mode_requested = True
+            self.event("companion", f"requested {f.accepting_mode}")
+        if sv.state != State.ENGAGING:
+            self.mode_requested = False
+        if sv.state == State.FAILSAFE and was_sending:
+            self.engage_requested = False
+            if self.cfg.safety.failsafe_action == "hold":
+                self.link.set_mode(f.modes[f.fallback_mode], f.name)
+                self.event("companion", f"failsafe: requested {f.fallback_mode}")
+            else:
+                self.event("companion", "failsafe: setpoints stopped, the autopilot's own failsafe takes over")
+
+    # --- the loop -------------------------------------------------------------------------
+
+    def _wait_until(self, deadline_ns: int) -> None:
+        fd = self.link.fd
+        while True:
+            remaining = deadline_ns - time.monotonic_ns()
+            if remaining <= 0:
+                return
+            if remaining > SPIN_NS:
+                timeout = (remaining - SPIN_NS) / 1e9
+                if fd is not None:
+                    readable, _, _ = select.select([fd], [], [], timeout)
+                    if readable:
+                        for rx in self.link.drain():
+                            self._handle(rx)
+                else:
+                    time.sleep(timeout)
+            # spin the last fraction of a millisecond
+
+    def run(self, duration_s: float | None = None, on_tick: Callable[["Companion"], None] | None = None) -> None:
+        start = time.monotonic_ns()
+        k = 0
+        while not self.stop_event.is_set():
+            deadline = start + k * self.period_ns
+            if duration_s is not None and deadline - start >= duration_s * 1e9:
+                break
+            self._wait_until(deadline)
+            t = time.monotonic_ns()
+            self.stats.period_error_us.append((t - deadline) / 1e3)
+            self.tick(t)
+            if on_tick is not None:
+                on_tick(self)
+            k += 1
+            late = (time.monotonic_ns() - start) // self.period_ns
+            if late > k:                      # the step took longer than a period: skip, do not burst
+                self.stats.overruns += late - k
+                k = late
+
+    def stop(self) -> None:
+        self.stop_event.set()
+
+    def close(self) -> None:
+        self.link.close()

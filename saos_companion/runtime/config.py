@@ -1,0 +1,92 @@
+"""The companion's settings (``configs/companion/*.yaml``), declared once with units."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..config import load_config_file
+from ..params import param, section
+
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    connection: str = param("udpout:127.0.0.1:14540", "mavutil connection string: udpout:HOST:PORT, udpin:HOST:PORT, "
+                            "tcp:HOST:PORT, or a serial device /dev/ttyAMA0")
+    baud: int = param(921600, "serial baud rate (serial connections only)", min=1200)
+    source_system: int = param(1, "our MAVLink system id (the vehicle's, as a companion)", min=1, max=255)
+    source_component: int = param(191, "our component id (MAV_COMP_ID_ONBOARD_COMPUTER)", min=1, max=255)
+    autopilot_system: int = param(1, "only messages from this system are accepted", min=1, max=255)
+    autopilot_component: int = param(1, "... and this component", min=0, max=255)
+    heartbeat_hz: float = param(1.0, "our HEARTBEAT rate", "Hz", min=0.2, max=10.0)
+    request_rate_hz: float = param(100.0, "rate requested for the controller's inputs (SET_MESSAGE_INTERVAL)", "Hz",
+                                   min=1.0, max=500.0)
+    request_streams: bool = param(True, "ask the autopilot for the input streams at start")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    telemetry_timeout_s: float = param(0.1, "an input older than this is stale", "s", min=0.005, max=5.0)
+    pose_timeout_s: float = param(0.1, "the pose older than this is lost", "s", min=0.005, max=5.0)
+    aoa_timeout_s: float = param(0.2, "no AoA for this long: the controller uses pitch instead (not a failsafe)",
+                                 "s", min=0.005, max=5.0)
+    aoa_min_rad: float = param(-25.0 * DEG, "an AoA reading below this is invalid", "rad", deg=True)
+    aoa_max_rad: float = param(30.0 * DEG, "an AoA reading above this is invalid", "rad", deg=True)
+    airspeed_max_mps: float = param(40.0, "an airspeed above this is invalid", "m/s", min=1.0)
+    flight_box_ned_m: tuple[float, float, float, float, float, float] = param(
+        (-1.5, 2.5, -1.2, 1.2, -3.8, -0.8), "x_min, x_max, y_min, y_max, z_min, z_max: leaving it is a failsafe", "m")
+    failsafe_action: str = param("stop", "stop: stop sending (the autopilot's own failsafe takes over); hold: also "
+                                 "request its hold mode", choices=("stop", "hold"))
+
+
+@dataclass(frozen=True)
+class EngageConfig:
+    mode: str = param("auto", "auto: engage when the pilot selects OFFBOARD/GUIDED; request: the companion asks "
+                      "for the mode itself", choices=("auto", "request"))
+    lead_s: float = param(1.0, "request mode: setpoints flow this long before the mode request (PX4 wants it)",
+                          "s", min=0.0, max=10.0)
+    reengage: bool = param(False, "after a failsafe, engage again once inputs are good and the mode accepts")
+
+
+@dataclass(frozen=True)
+class SwitchConfig:
+    """In-flight preset switching and reference moves."""
+
+    rc_channel: int = param(0, "RC channel (1-18) that selects the preset (0: off)", min=0, max=18)
+    rc_low_preset: str = param("BASE", "preset below rc_low_max_us")
+    rc_low_max_us: int = param(1300, "upper edge of the low band", "us", min=800, max=2200)
+    rc_high_preset: str = param("SAOS", "preset above rc_high_min_us")
+    rc_high_min_us: int = param(1700, "lower edge of the high band", "us", min=800, max=2200)
+
+
+@dataclass(frozen=True)
+class CompanionConfig:
+    aircraft: str = param("eclipson_c", "aircraft file (configs/aircraft) with the controller's settings")
+    preset: str = param("", "preset at start (default: the aircraft file's)")
+    reference_ned_m: tuple[float, float, float] = param((1.1, 0.0, -2.8), "where to hover", "m")
+    heading_rad: float = param(0.0, "which way to face (into the wind)", "rad", deg=True)
+    link: LinkConfig = section(LinkConfig)
+    safety: SafetyConfig = section(SafetyConfig)
+    engage: EngageConfig = section(EngageConfig)
+    switch: SwitchConfig = section(SwitchConfig)
+
+    def check(self) -> list[tuple[str, str]]:
+        b = self.safety.flight_box_ned_m
+        problems = []
+        if not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5]):
+            problems.append(("safety.flight_box_ned_m", "each minimum must be below its maximum"))
+        elif not (b[0] <= self.reference_ned_m[0] <= b[1] and b[2] <= self.reference_ned_m[1] <= b[3]
+                  and b[4] <= self.reference_ned_m[2] <= b[5]):
+            problems.append(("reference_ned_m", "must lie inside safety.flight_box_ned_m"))
+        if self.switch.rc_low_max_us >= self.switch.rc_high_min_us:
+            problems.append(("switch.rc_high_min_us", "must be above rc_low_max_us"))
+        return problems
+
+
+def load_companion_config(name_or_path: str | Path = "default", overrides: dict[str, Any] | None = None
+                          ) -> CompanionConfig:
+    return load_config_file(CompanionConfig, name_or_path, "companion", overrides)

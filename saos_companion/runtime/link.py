@@ -1,0 +1,156 @@
+"""The MAVLink link to the autopilot (pymavlink ``mavutil``; any connection string it accepts).
+
+Only messages from the configured autopilot system/component are passed on as telemetry; commands
+and parameter requests addressed to *our* component (from a ground station) are passed on too.
+Everything is stamped on arrival with the monotonic clock. Garbage on the link is counted, never
+raised. Sending never blocks the loop (UDP), and a failing write is counted.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+os.environ.setdefault("MAVLINK20", "1")   # before pymavlink is imported: MAVLink 2 framing
+
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from .config import LinkConfig  # noqa: E402
+
+INPUT_STREAMS = (mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                 mav.MAVLINK_MSG_ID_HIGHRES_IMU)
+SLOW_STREAMS = {mav.MAVLINK_MSG_ID_VFR_HUD: 20.0, mav.MAVLINK_MSG_ID_AIRSPEED: 20.0,
+                mav.MAVLINK_MSG_ID_RC_CHANNELS: 5.0}
+SETPOINT_TYPE_MASK = 7      # attitude + thrust, body rates ignored
+
+
+class LinkError(Exception):
+    """The connection cannot be opened (one line for the user)."""
+
+
+@dataclass
+class LinkStats:
+    received: int = 0
+    from_autopilot: int = 0
+    foreign: int = 0            # other systems/components, ignored
+    bad_data: int = 0
+    sent_setpoints: int = 0
+    send_errors: int = 0
+    by_type: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass
+class Received:
+    msg: Any
+    t_ns: int
+    from_autopilot: bool
+    to_us: bool
+
+
+class MavLink:
+    def __init__(self, cfg: LinkConfig):
+        self.cfg = cfg
+        try:
+            self.conn = mavutil.mavlink_connection(cfg.connection, baud=cfg.baud, source_system=cfg.source_system,
+                                                   source_component=cfg.source_component, dialect="ardupilotmega",
+                                                   robust_parsing=True, autoreconnect=True)
+        except Exception as exc:   # pymavlink raises many kinds (serial, socket, value)
+            raise LinkError(f"cannot open {cfg.connection!r}: {exc}") from None
+        self.mav = self.conn.mav
+        self.stats = LinkStats()
+        self.t0_ns = time.monotonic_ns()
+
+    @property
+    def fd(self) -> int | None:
+        return getattr(self.conn, "fd", None)
+
+    def boot_ms(self) -> int:
+        return int((time.monotonic_ns() - self.t0_ns) // 1_000_000) & 0xFFFFFFFF
+
+    # --- receive --------------------------------------------------------------------------
+
+    def drain(self, limit: int = 1000) -> list[Received]:
+        """Everything that has arrived, stamped now (call often: the stamp is the arrival time)."""
+        out = []
+        for _ in range(limit):
+            try:
+                msg = self.conn.recv_msg()
+            except Exception:      # a corrupt frame pymavlink cannot even report
+                self.stats.bad_data += 1
+                continue
+            if msg is None:
+                break
+            t = time.monotonic_ns()
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.stats.bad_data += 1
+                continue
+            self.stats.received += 1
+            self.stats.by_type[kind] = self.stats.by_type.get(kind, 0) + 1
+            src_ok = msg.get_srcSystem() == self.cfg.autopilot_system and (
+                self.cfg.autopilot_component == 0 or msg.get_srcComponent() == self.cfg.autopilot_component)
+            to_us = (getattr(msg, "target_system", None) in (0, self.cfg.source_system)
+                     and getattr(msg, "target_component", None) == self.cfg.source_component)
+            if src_ok:
+                self.stats.from_autopilot += 1
+            elif not to_us:
+                self.stats.foreign += 1
+                continue
+            out.append(Received(msg, t, src_ok, to_us))
+        return out
+
+    # --- send -----------------------------------------------------------------------------
+
+    def _send(self, fn, *args) -> bool:
+        try:
+            fn(*args)
+            return True
+        except Exception:
+            self.stats.send_errors += 1
+            return False
+
+    def heartbeat(self, active: bool = True) -> None:
+        self._send(self.mav.heartbeat_send, mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                   mav.MAV_STATE_ACTIVE if active else mav.MAV_STATE_CRITICAL)
+
+    def request_streams(self) -> None:
+        interval = int(1e6 / self.cfg.request_rate_hz)
+        for mid in INPUT_STREAMS:
+            self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, interval)
+        for mid, hz in SLOW_STREAMS.items():
+            self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, int(1e6 / hz))
+
+    def command(self, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self._send(self.mav.command_long_send, self.cfg.autopilot_system, self.cfg.autopilot_component, command, 0,
+                   *p)
+
+    def set_mode(self, custom_mode: int, flavour_name: str) -> None:
+        if flavour_name == "px4":
+            main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+            self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub)
+        else:
+            self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode)
+
+    def setpoint(self, q, throttle: float) -> bool:
+        ok = self._send(self.mav.set_attitude_target_send, self.boot_ms(), self.cfg.autopilot_system,
+                        self.cfg.autopilot_component, SETPOINT_TYPE_MASK, [float(c) for c in q], 0.0, 0.0, 0.0,
+                        float(throttle))
+        if ok:
+            self.stats.sent_setpoints += 1
+        return ok
+
+    def ack(self, msg, result: int) -> None:
+        self._send(self.mav.command_ack_send, msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+
+    def param_value(self, name: str, value: float, index: int, count: int) -> None:
+        self._send(self.mav.param_value_send, name.encode(), float(value), mav.MAV_PARAM_TYPE_REAL32, count, index)
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except Exception:
+            pass

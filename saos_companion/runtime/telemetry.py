@@ -1,0 +1,206 @@
+"""What the autopilot told us, validated and stamped on arrival, and the controller input built from it.
+
+Every message is checked field by field (finite, in range, a unit quaternion) before anything of it
+is kept; a rejected message is counted by type and leaves the previous values to go stale. The
+assembled input needs every required group fresh: pose, attitude, IMU, airspeed. AoA is optional —
+without a fresh, in-range reading the controller uses pitch (``aoa_valid`` False), as below the
+vane's minimum airspeed. The IMU's specific force becomes a NED acceleration with the attitude
+(``frames.ned_acceleration_from_imu``'s formula).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..control.indi import ControllerInput
+from .config import SafetyConfig
+
+MG_TO_MPS2 = 9.80665e-3
+ACCEL_LIMIT_MPS2 = 160.0
+POSITION_LIMIT_M = 1000.0
+SPEED_LIMIT_MPS = 100.0
+QUAT_NORM_TOL = 0.05
+
+
+@dataclass
+class Sample:
+    value: Any
+    t_ns: int
+
+
+def _finite(*values: float) -> bool:
+    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+
+
+def _rotate(q, v):
+    """R(q) v for a unit quaternion (w, x, y, z) rotating body -> NED."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    return (vx + 2 * (w * cx + y * cz - z * cy), vy + 2 * (w * cy + z * cx - x * cz),
+            vz + 2 * (w * cz + x * cy - y * cx))
+
+
+def quat_from_euler_zyx(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy)
+
+
+@dataclass
+class TelemetryStore:
+    safety: SafetyConfig
+    gravity_mps2: float = 9.81
+    pose: Sample | None = None           # ((x, y, z), (vx, vy, vz))
+    attitude: Sample | None = None       # (w, x, y, z)
+    imu: Sample | None = None            # specific force, body FRD
+    airspeed: Sample | None = None
+    aoa: Sample | None = None            # rad
+    throttle: Sample | None = None       # 0..1 (VFR_HUD)
+    rc: Sample | None = None             # list of PWM
+    accepted: dict[str, int] = field(default_factory=dict)
+    rejected: dict[str, int] = field(default_factory=dict)
+    last_rejection: str = ""
+    quaternion_seen: bool = False        # ATTITUDE_QUATERNION flowing: ATTITUDE is ignored
+    airspeed_message_seen: bool = False  # AIRSPEED flowing: VFR_HUD's airspeed is ignored
+
+    def _reject(self, kind: str, why: str) -> None:
+        self.rejected[kind] = self.rejected.get(kind, 0) + 1
+        self.last_rejection = f"{kind}: {why}"
+
+    def update(self, msg: Any, t_ns: int) -> bool:
+        """Take one autopilot message; False if it was rejected (or is not an input)."""
+        kind = msg.get_type()
+        handler = getattr(self, "_" + kind.lower(), None)
+        if handler is None:
+            return False
+        why = handler(msg, t_ns)
+        if why:
+            self._reject(kind, why)
+            return False
+        self.accepted[kind] = self.accepted.get(kind, 0) + 1
+        return True
+
+    # --- one checker per message (returns a reason to reject, or None) ---------------------
+
+    def _pose_from(self, p, v, t_ns):
+        if not _finite(*p, *v):
+            return "non-finite position or velocity"
+        if max(map(abs, p)) > POSITION_LIMIT_M or max(map(abs, v)) > SPEED_LIMIT_MPS:
+            return "position or velocity out of range"
+        self.pose = Sample((tuple(p), tuple(v)), t_ns)
+        return None
+
+    def _local_position_ned(self, m, t_ns):
+        return self._pose_from((m.x, m.y, m.z), (m.vx, m.vy, m.vz), t_ns)
+
+    def _odometry(self, m, t_ns):
+        return self._pose_from((m.x, m.y, m.z), (m.vx, m.vy, m.vz), t_ns)
+
+    def _attitude_quaternion(self, m, t_ns):
+        q = (m.q1, m.q2, m.q3, m.q4)
+        if not _finite(*q):
+            return "non-finite quaternion"
+        norm = math.sqrt(sum(c * c for c in q))
+        if abs(norm - 1.0) > QUAT_NORM_TOL:
+            return f"quaternion norm {norm:.3f} is not 1"
+        self.attitude = Sample(tuple(c / norm for c in q), t_ns)
+        self.quaternion_seen = True
+        return None
+
+    def _attitude(self, m, t_ns):
+        if self.quaternion_seen and self.attitude is not None and self.attitude.t_ns > t_ns - 5e8:
+            return None           # ATTITUDE_QUATERNION is flowing: prefer it
+        if not _finite(m.roll, m.pitch, m.yaw) or abs(m.roll) > math.pi or abs(m.pitch) > math.pi / 2 + 1e-6:
+            return "non-finite or out-of-range Euler angles"
+        self.attitude = Sample(quat_from_euler_zyx(m.roll, m.pitch, m.yaw), t_ns)
+        return None
+
+    def _highres_imu(self, m, t_ns):
+        a = (m.xacc, m.yacc, m.zacc)
+        if not _finite(*a) or max(map(abs, a)) > ACCEL_LIMIT_MPS2:
+            return "non-finite or out-of-range acceleration"
+        self.imu = Sample(a, t_ns)
+        return None
+
+    def _scaled_imu(self, m, t_ns):
+        a = (m.xacc * MG_TO_MPS2, m.yacc * MG_TO_MPS2, m.zacc * MG_TO_MPS2)
+        self.imu = Sample(a, t_ns)
+        return None
+
+    def _air(self, value, t_ns):
+        if not _finite(value) or value < 0.0 or value > self.safety.airspeed_max_mps:
+            return f"airspeed {value!r} out of range"
+        self.airspeed = Sample(float(value), t_ns)
+        return None
+
+    def _vfr_hud(self, m, t_ns):
+        if _finite(m.throttle) and 0 <= m.throttle <= 100:
+            self.throttle = Sample(m.throttle / 100.0, t_ns)
+        if self.airspeed_message_seen and self.airspeed is not None and self.airspeed.t_ns > t_ns - 5e8:
+            return None           # AIRSPEED is flowing: prefer it
+        return self._air(m.airspeed, t_ns)
+
+    def _airspeed(self, m, t_ns):
+        if m.flags & 1:
+            return "sensor reports unhealthy"
+        self.airspeed_message_seen = True
+        return self._air(m.airspeed, t_ns)
+
+    def _aoa_deg(self, deg, t_ns):
+        if not _finite(deg):
+            return "non-finite AoA"
+        rad = math.radians(deg)
+        if not self.safety.aoa_min_rad <= rad <= self.safety.aoa_max_rad:
+            return f"AoA {deg:.1f} deg out of range"
+        self.aoa = Sample(rad, t_ns)
+        return None
+
+    def _aoa_ssa(self, m, t_ns):
+        return self._aoa_deg(m.AOA, t_ns)
+
+    def _named_value_float(self, m, t_ns):
+        name = m.name.rstrip("\x00") if isinstance(m.name, str) else m.name.decode(errors="replace").rstrip("\x00")
+        if name != "AOA":
+            return None
+        return self._aoa_deg(m.value, t_ns)
+
+    def _rc_channels(self, m, t_ns):
+        self.rc = Sample([getattr(m, f"chan{i}_raw") for i in range(1, 19)], t_ns)
+        return None
+
+    # --- assembly ------------------------------------------------------------------------
+
+    def _fresh(self, s: Sample | None, now_ns: int, timeout_s: float) -> bool:
+        return s is not None and now_ns - s.t_ns <= timeout_s * 1e9
+
+    def problems(self, now_ns: int) -> list[str]:
+        """Why an input cannot be built now (empty: it can)."""
+        sf = self.safety
+        out = []
+        for name, s, timeout in (("pose", self.pose, sf.pose_timeout_s), ("attitude", self.attitude,
+                                 sf.telemetry_timeout_s), ("imu", self.imu, sf.telemetry_timeout_s),
+                                 ("airspeed", self.airspeed, sf.telemetry_timeout_s)):
+            if s is None:
+                out.append(f"no {name} yet")
+            elif not self._fresh(s, now_ns, timeout):
+                out.append(f"{name} stale ({(now_ns - s.t_ns) / 1e6:.0f} ms)")
+        return out
+
+    def controller_input(self, now_ns: int) -> ControllerInput | None:
+        if self.problems(now_ns):
+            return None
+        (p, v), q, f = self.pose.value, self.attitude.value, self.imu.value
+        rf = _rotate(q, f)
+        accel = (rf[0], rf[1], rf[2] + self.gravity_mps2)
+        aoa_ok = self._fresh(self.aoa, now_ns, self.safety.aoa_timeout_s)
+        aoa = self.aoa.value if aoa_ok else math.nan
+        return ControllerInput(p, v, accel, q, self.airspeed.value, aoa, aoa_ok)
+
+    def newest_input_ns(self) -> int:
+        return max((s.t_ns for s in (self.pose, self.attitude, self.imu, self.airspeed) if s is not None), default=0)

@@ -1,0 +1,79 @@
+"""The simulated autopilot's settings (``configs/sitl/*.yaml``), declared once with units."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from saos_companion.config import load_config_file
+from saos_companion.params import param, section
+
+
+@dataclass(frozen=True)
+class LinkParams:
+    bind_host: str = param("127.0.0.1", "address the SITL listens on (loopback by default)")
+    companion_port: int = param(14540, "UDP port for the companion (it sends first; replies go back)", min=1,
+                                max=65535)
+    gcs_port: int = param(14550, "UDP port for a ground station watching the same vehicle (0: none)", min=0,
+                          max=65535)
+    system_id: int = param(1, "the vehicle's MAVLink system id", min=1, max=254)
+
+
+@dataclass(frozen=True)
+class RatesParams:
+    """Telemetry rates [Hz]; 0 switches a stream off. SET_MESSAGE_INTERVAL changes them at run time."""
+
+    attitude_hz: float = param(50.0, "ATTITUDE", "Hz", min=0.0, max=500.0)
+    attitude_quaternion_hz: float = param(100.0, "ATTITUDE_QUATERNION", "Hz", min=0.0, max=500.0)
+    local_position_ned_hz: float = param(100.0, "LOCAL_POSITION_NED (from mocap)", "Hz", min=0.0, max=500.0)
+    pose_hz: float = param(50.0, "ODOMETRY (PX4) or ATT_POS_MOCAP (ArduPlane)", "Hz", min=0.0, max=500.0)
+    highres_imu_hz: float = param(100.0, "HIGHRES_IMU", "Hz", min=0.0, max=500.0)
+    vfr_hud_hz: float = param(20.0, "VFR_HUD", "Hz", min=0.0, max=500.0)
+    airspeed_hz: float = param(20.0, "AIRSPEED", "Hz", min=0.0, max=500.0)
+    aoa_hz: float = param(100.0, "AOA_SSA (ArduPlane) or NAMED_VALUE_FLOAT AOA (PX4)", "Hz", min=0.0, max=500.0)
+    rc_channels_hz: float = param(5.0, "RC_CHANNELS", "Hz", min=0.0, max=500.0)
+    servo_output_raw_hz: float = param(5.0, "SERVO_OUTPUT_RAW", "Hz", min=0.0, max=500.0)
+    attitude_target_hz: float = param(10.0, "ATTITUDE_TARGET echo (PX4 only)", "Hz", min=0.0, max=500.0)
+    sys_status_hz: float = param(1.0, "SYS_STATUS", "Hz", min=0.0, max=50.0)
+    system_time_hz: float = param(1.0, "SYSTEM_TIME", "Hz", min=0.0, max=50.0)
+
+
+@dataclass(frozen=True)
+class FaultParams:
+    """Fault injection, off by default (seeded)."""
+
+    loss_pct: float = param(0.0, "packets dropped, each direction", "%", min=0.0, max=100.0)
+    latency_ms: float = param(0.0, "added one-way delay, each direction", "ms", min=0.0, max=2000.0)
+    jitter_ms: float = param(0.0, "uniform random extra delay 0..this (reorders packets)", "ms", min=0.0,
+                             max=2000.0)
+    nan_pct: float = param(0.0, "telemetry messages with a NaN in their first float field", "%", min=0.0,
+                           max=100.0)
+    pose_dropout_s: tuple[float, float] = param((0.0, 0.0), "pose messages stop from t0 for a duration "
+                                                "[t0, duration] (duration 0: none)", "s", min=0.0)
+    aoa_dropout_s: tuple[float, float] = param((0.0, 0.0), "AoA messages stop [t0, duration]", "s", min=0.0)
+    seed: int = param(0, "seed of the fault injection", min=0)
+
+
+@dataclass(frozen=True)
+class SitlConfig:
+    """One simulated autopilot + aircraft + wind."""
+
+    flavour: str = param("px4", "autopilot behaviour", choices=("px4", "ardupilot"))
+    aircraft: str = param("eclipson_c", "controller aircraft file the fallback hold uses (configs/aircraft)")
+    plant: str = param("", "simulated aircraft (configs/plant; default: same name as aircraft)")
+    wind: str = param("ojf_ramp", "wind file (configs/wind)")
+    start_ned_m: tuple[float, float, float] = param((1.1, 0.0, -2.8), "where the aircraft starts, hovering in "
+                                                    "trim, held by the autopilot", "m")
+    plant_rate_hz: float = param(300.0, "plant integration rate", "Hz", min=250.0, max=2000.0)
+    setpoint_timeout_s: float = param(0.0, "override of the flavour's setpoint-loss timeout (0: the flavour's: "
+                                      "PX4 COM_OF_LOSS_T 1 s, ArduPlane 3 s)", "s", min=0.0, max=60.0)
+    start_mode: str = param("", "mode at start (default: the flavour's hold/loiter mode)")
+    seed: int = param(0, "seed of sensor noise", min=0)
+    link: LinkParams = section(LinkParams)
+    rates: RatesParams = section(RatesParams)
+    faults: FaultParams = section(FaultParams)
+
+
+def load_sitl_config(name_or_path: str | Path = "default", overrides: dict[str, Any] | None = None) -> SitlConfig:
+    return load_config_file(SitlConfig, name_or_path, "sitl", overrides)
