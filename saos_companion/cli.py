@@ -81,6 +81,25 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return run_sweep_command(args, out)
 
 
+def cmd_sitl_serve(args: argparse.Namespace) -> int:
+    from sitl.commands import run_sitl
+    return run_sitl(args, out)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    if args.params:
+        from .runtime.config import CompanionConfig
+        out.print(_params_table("Companion file tunables (configs/companion/*.yaml)", CompanionConfig))
+        return 0
+    from .runtime.commands import run_companion
+    return run_companion(args, out)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .runtime.commands import run_demo
+    return run_demo(args, out)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="saos", description="SAOS companion: switched INDI soaring control")
     parser.add_argument("--version", action="version", version=f"saos {__version__}")
@@ -99,8 +118,23 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--aircraft", default="eclipson_c", help="aircraft file or bundled name")
     example.set_defaults(func=cmd_example)
 
-    sitl = sub.add_parser("sitl", help="the built-in simulator: feasible-soaring map, simulator tunables")
-    sitl_sub = sitl.add_subparsers(dest="sitl_command", required=True)
+    sitl = sub.add_parser("sitl", help="the simulated autopilot over MAVLink (default), the feasible-soaring map, "
+                                       "simulator tunables")
+    sitl.add_argument("--config", default="default", help="SITL file or bundled name (configs/sitl)")
+    sitl.add_argument("--flavour", choices=("px4", "ardupilot"), help="autopilot behaviour (default: the file's)")
+    sitl.add_argument("--port", type=int, help="UDP port for the companion (default 14540)")
+    sitl.add_argument("--gcs-port", type=int, help="UDP port for a ground station (default 14550; 0: none)")
+    sitl.add_argument("--bind", help="address to listen on (default 127.0.0.1)")
+    sitl.add_argument("--loss", type=float, help="fault: packet loss [%%] each direction")
+    sitl.add_argument("--latency", type=float, help="fault: added one-way delay [ms]")
+    sitl.add_argument("--jitter", type=float, help="fault: random extra delay 0..this [ms]")
+    sitl.add_argument("--nan", type=float, help="fault: telemetry messages with a NaN field [%%]")
+    sitl.add_argument("--pose-dropout", metavar="START:DURATION", help="fault: no pose from START for DURATION s")
+    sitl.add_argument("--aoa-dropout", metavar="START:DURATION", help="fault: no AoA from START for DURATION s")
+    sitl.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    sitl.add_argument("--quiet", action="store_true", help="print nothing")
+    sitl.set_defaults(func=cmd_sitl_serve)
+    sitl_sub = sitl.add_subparsers(dest="sitl_command", required=False)
     smap = sitl_sub.add_parser("map", help="draw where zero-throttle hovering is possible (excess-updraft map)")
     smap.add_argument("--aircraft", default="eclipson_c", help="plant file or bundled name (configs/plant)")
     smap.add_argument("--wind", default="ojf_ramp", help="wind file or bundled name (configs/wind)")
@@ -110,6 +144,22 @@ def build_parser() -> argparse.ArgumentParser:
     smap.set_defaults(func=cmd_sitl_map)
     sparams = sitl_sub.add_parser("params", help="list every plant, wind and sweep tunable")
     sparams.set_defaults(func=cmd_sitl_params)
+
+    run = sub.add_parser("run", help="fly: the companion against a real autopilot or `saos sitl`")
+    run.add_argument("--config", default="default", help="companion file or bundled name (configs/companion)")
+    run.add_argument("--connection", help="mavutil connection string (overrides the file's link.connection)")
+    run.add_argument("--engage", choices=("auto", "request"), help="how to engage (overrides the file)")
+    run.add_argument("--engage-now", action="store_true", help="with --engage request: ask for the mode at start")
+    run.add_argument("--preset", help="preset at start")
+    run.add_argument("--duration", type=float, help="stop after this many seconds")
+    run.add_argument("--no-view", action="store_true", help="print events instead of the live view")
+    run.add_argument("--params", action="store_true", help="list every companion tunable and exit")
+    run.set_defaults(func=cmd_run)
+
+    demo = sub.add_parser("demo", help="start the SITL and the companion, fly BASE then SAOS, print what happened")
+    demo.add_argument("--flavour", choices=("px4", "ardupilot"), default="px4")
+    demo.add_argument("--duration", type=float, default=60.0, help="seconds of flight (default %(default)s)")
+    demo.set_defaults(func=cmd_demo)
 
     sweep = sub.add_parser("sweep", help="the paper's ablation: presets x random references, batched in-process")
     sweep.add_argument("--aircraft", help="controller's aircraft file (default eclipson_c)")

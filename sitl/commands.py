@@ -135,3 +135,45 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
         out.print("matplotlib is not installed (pip install 'saos-companion[plots]'): CSV and JSON only")
     out.print("wrote " + ", ".join(str(p) for p in written))
     return 0
+
+
+def run_sitl(args, out: Console) -> int:
+    """``saos sitl``: serve the simulated autopilot in the foreground until Ctrl-C/SIGTERM/--duration."""
+    import signal
+
+    from .autopilot.config import load_sitl_config
+    from .autopilot.server import SitlServer
+    overrides: dict[str, Any] = {}
+    for key, value in (("flavour", args.flavour), ("link.companion_port", args.port), ("link.gcs_port", args.gcs_port),
+                       ("link.bind_host", args.bind), ("faults.loss_pct", args.loss), ("faults.latency_ms", args.latency),
+                       ("faults.jitter_ms", args.jitter), ("faults.nan_pct", args.nan)):
+        if value is not None:
+            overrides[key] = value
+    for key, text in (("faults.pose_dropout_s", args.pose_dropout), ("faults.aoa_dropout_s", args.aoa_dropout)):
+        if text:
+            try:
+                t0, dur = (float(v) for v in text.split(":"))
+            except ValueError:
+                raise ConfigError([f"--{key.split('.')[1].replace('_s', '').replace('_', '-')} {text}: expected "
+                                   "START:DURATION in seconds"]) from None
+            overrides[key] = [t0, dur]
+    cfg = load_sitl_config(args.config, overrides)
+    log = (lambda text: None) if args.quiet else (lambda text: out.print(text))
+    try:
+        server = SitlServer(cfg, log=log)
+    except OSError as exc:
+        raise ConfigError([f"saos sitl: cannot open UDP port {cfg.link.companion_port} on {cfg.link.bind_host}: "
+                           f"{exc.strerror or exc}"]) from None
+    signal.signal(signal.SIGTERM, lambda *a: server.stop_event.set())
+    if not args.quiet:
+        out.print(f"simulated {cfg.flavour} autopilot, system {cfg.link.system_id}: companion udp "
+                  f"{cfg.link.bind_host}:{cfg.link.companion_port}"
+                  + (f", ground station udp {cfg.link.bind_host}:{cfg.link.gcs_port}" if cfg.link.gcs_port else "")
+                  + f"; {cfg.aircraft} at {list(cfg.start_ned_m)} m in {cfg.wind}, mode {server.vehicle.mode}")
+    try:
+        server.serve(args.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.stop()
+    return 0

@@ -65,6 +65,7 @@ class LoopStats:
     period_error_us: deque = field(default_factory=lambda: deque(maxlen=200_000))
     latency_us: deque = field(default_factory=lambda: deque(maxlen=200_000))
     step_us: deque = field(default_factory=lambda: deque(maxlen=200_000))
+    sent_ns: deque = field(default_factory=lambda: deque(maxlen=200_000))
 
 
 class Companion:
@@ -265,8 +266,10 @@ class Companion:
                     for text in self.supervisor.update(situation):
                         self.event("supervisor", text)
                 elif self.link.setpoint(out.q, out.throttle):
-                    sent = True
-                    self.stats.latency_us.append((time.monotonic_ns() - self.telemetry.newest_input_ns()) / 1e3)
+                    sent = True   # latency: the age of the IMU sample (the INDI-critical input) at send
+                    t_sent = time.monotonic_ns()
+                    self.stats.sent_ns.append(t_sent)
+                    self.stats.latency_us.append((t_sent - self.telemetry.imu.t_ns) / 1e3)
             else:
                 self.ctrl.reset(inp, throttle=throttle)
                 self.output_ok = True
@@ -318,7 +321,26 @@ class Companion:
                     time.sleep(timeout)
             # spin the last fraction of a millisecond
 
+    def _wait_for_imu(self, after_ns: int, watchdog_ns: int) -> None:
+        """Until an IMU sample newer than ``after_ns`` has arrived, or the watchdog deadline."""
+        fd = self.link.fd
+        while True:
+            imu = self.telemetry.imu
+            if imu is not None and imu.t_ns > after_ns:
+                return
+            remaining = watchdog_ns - time.monotonic_ns()
+            if remaining <= 0:
+                return
+            if fd is not None:
+                readable, _, _ = select.select([fd], [], [], remaining / 1e9)
+            else:
+                time.sleep(min(remaining / 1e9, 0.0005))
+            for rx in self.link.drain():
+                self._handle(rx)
+
     def run(self, duration_s: float | None = None, on_tick: Callable[["Companion"], None] | None = None) -> None:
+        if self.cfg.loop.trigger == "telemetry":
+            return self._run_on_telemetry(duration_s, on_tick)
         start = time.monotonic_ns()
         k = 0
         while not self.stop_event.is_set():
@@ -336,6 +358,23 @@ class Companion:
             if late > k:                      # the step took longer than a period: skip, do not burst
                 self.stats.overruns += late - k
                 k = late
+
+    def _run_on_telemetry(self, duration_s, on_tick) -> None:
+        start = last = time.monotonic_ns()
+        watchdog = int(1.5 * self.period_ns)
+        while not self.stop_event.is_set():
+            if duration_s is not None and time.monotonic_ns() - start >= duration_s * 1e9:
+                break
+            imu = self.telemetry.imu
+            self._wait_for_imu(imu.t_ns if imu is not None else 0, last + watchdog)
+            t = time.monotonic_ns()
+            self.stats.period_error_us.append((t - last - self.period_ns) / 1e3)
+            if t - last > watchdog:
+                self.stats.overruns += 1
+            last = t
+            self.tick(t)
+            if on_tick is not None:
+                on_tick(self)
 
     def stop(self) -> None:
         self.stop_event.set()

@@ -32,6 +32,8 @@ class LinkConfig:
 class SafetyConfig:
     telemetry_timeout_s: float = param(0.1, "an input older than this is stale", "s", min=0.005, max=5.0)
     pose_timeout_s: float = param(0.1, "the pose older than this is lost", "s", min=0.005, max=5.0)
+    airspeed_timeout_s: float = param(0.3, "airspeed older than this is stale (it streams slower)", "s", min=0.005,
+                                      max=5.0)
     aoa_timeout_s: float = param(0.2, "no AoA for this long: the controller uses pitch instead (not a failsafe)",
                                  "s", min=0.005, max=5.0)
     aoa_min_rad: float = param(-25.0 * DEG, "an AoA reading below this is invalid", "rad", deg=True)
@@ -64,6 +66,13 @@ class SwitchConfig:
 
 
 @dataclass(frozen=True)
+class LoopConfig:
+    trigger: str = param("deadline", "deadline: fixed rate on the monotonic clock; telemetry: step as each IMU "
+                         "sample arrives (lowest latency; the autopilot's IMU stream sets the rate), with a "
+                         "watchdog at 1.5 periods", choices=("deadline", "telemetry"))
+
+
+@dataclass(frozen=True)
 class CompanionConfig:
     aircraft: str = param("eclipson_c", "aircraft file (configs/aircraft) with the controller's settings")
     preset: str = param("", "preset at start (default: the aircraft file's)")
@@ -73,6 +82,7 @@ class CompanionConfig:
     safety: SafetyConfig = section(SafetyConfig)
     engage: EngageConfig = section(EngageConfig)
     switch: SwitchConfig = section(SwitchConfig)
+    loop: LoopConfig = section(LoopConfig)
 
     def check(self) -> list[tuple[str, str]]:
         b = self.safety.flight_box_ned_m

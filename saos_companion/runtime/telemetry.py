@@ -67,7 +67,6 @@ class TelemetryStore:
     rejected: dict[str, int] = field(default_factory=dict)
     last_rejection: str = ""
     quaternion_seen: bool = False        # ATTITUDE_QUATERNION flowing: ATTITUDE is ignored
-    airspeed_message_seen: bool = False  # AIRSPEED flowing: VFR_HUD's airspeed is ignored
 
     def _reject(self, kind: str, why: str) -> None:
         self.rejected[kind] = self.rejected.get(kind, 0) + 1
@@ -142,14 +141,11 @@ class TelemetryStore:
     def _vfr_hud(self, m, t_ns):
         if _finite(m.throttle) and 0 <= m.throttle <= 100:
             self.throttle = Sample(m.throttle / 100.0, t_ns)
-        if self.airspeed_message_seen and self.airspeed is not None and self.airspeed.t_ns > t_ns - 5e8:
-            return None           # AIRSPEED is flowing: prefer it
-        return self._air(m.airspeed, t_ns)
+        return self._air(m.airspeed, t_ns)      # the same sensor as AIRSPEED: the latest of both is used
 
     def _airspeed(self, m, t_ns):
         if m.flags & 1:
             return "sensor reports unhealthy"
-        self.airspeed_message_seen = True
         return self._air(m.airspeed, t_ns)
 
     def _aoa_deg(self, deg, t_ns):
@@ -185,7 +181,7 @@ class TelemetryStore:
         out = []
         for name, s, timeout in (("pose", self.pose, sf.pose_timeout_s), ("attitude", self.attitude,
                                  sf.telemetry_timeout_s), ("imu", self.imu, sf.telemetry_timeout_s),
-                                 ("airspeed", self.airspeed, sf.telemetry_timeout_s)):
+                                 ("airspeed", self.airspeed, sf.airspeed_timeout_s)):
             if s is None:
                 out.append(f"no {name} yet")
             elif not self._fresh(s, now_ns, timeout):

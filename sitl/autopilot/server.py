@@ -308,7 +308,18 @@ class SitlServer:
                     port.stats.bad_data += 1
                     continue
                 port.stats.received += 1
+                self._route(port, msg)
                 self._handle(port, msg)
+
+    def _route(self, port: _Port, msg) -> None:
+        """Forward between the links like an autopilot's router: everything the companion says reaches
+        the ground station; what the ground station addresses to another component reaches the companion."""
+        other = next((p for p in self.ports if p is not port and p.peer is not None), None)
+        if other is None:
+            return
+        target = getattr(msg, "target_component", None)
+        if port.name == "companion" or (target not in (None, mav.MAV_COMP_ID_AUTOPILOT1)):
+            self._write(other, msg.get_msgbuf())
 
     def _ack(self, port: _Port, msg, command: int, result: int) -> None:
         self.send(self.mav.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()),
@@ -320,8 +331,8 @@ class SitlServer:
                                               len(names), names.index(name)), only=port)
 
     def _for_us(self, msg) -> bool:
-        target = getattr(msg, "target_system", 0)
-        return target in (0, self.cfg.link.system_id)
+        return (getattr(msg, "target_system", 0) in (0, self.cfg.link.system_id)
+                and getattr(msg, "target_component", 0) in (0, mav.MAV_COMP_ID_AUTOPILOT1))
 
     def _handle(self, port: _Port, msg) -> None:
         kind = msg.get_type()

@@ -1,0 +1,135 @@
+"""``saos run`` and ``saos demo`` (called lazily by the CLI); they print, the runtime does not."""
+
+from __future__ import annotations
+
+import math
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+from rich.console import Console
+from rich.table import Table
+
+from ..params import ConfigError
+from .companion import Companion
+from .config import load_companion_config
+from .link import LinkError
+from .summary import summarise
+
+
+def _install_sigterm(comp: Companion):
+    def handler(signum, frame):
+        comp.stop()
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:           # not in the main thread
+        return None
+
+
+def run_companion(args, out: Console) -> int:
+    overrides = {}
+    if args.connection:
+        overrides["link.connection"] = args.connection
+    if args.engage:
+        overrides["engage.mode"] = args.engage
+    if args.preset:
+        overrides["preset"] = args.preset
+    cfg = load_companion_config(args.config, overrides)
+    try:
+        comp = Companion(cfg)
+    except LinkError as exc:
+        raise ConfigError([str(exc)]) from None
+    previous = _install_sigterm(comp)
+    try:
+        if args.engage_now:
+            comp.request_engage()
+        if args.no_view or not out.is_terminal:
+            comp.on_event = lambda e: out.print(f"{e.t_s:8.2f} s  {e.source}: {e.text}")
+            comp.run(args.duration)
+        else:
+            from .view import run_with_view
+            run_with_view(comp, args.duration, out)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        comp.stop()
+        comp.close()           # setpoints have stopped: the loop is no longer running
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    print_summary(comp, out)
+    return 0
+
+
+def print_summary(comp: Companion, out: Console) -> None:
+    s = summarise(comp)
+    table = Table(title="hover per preset (engaged, 5 s after each switch left out)")
+    for col in ("preset", "time", "position STD", "mean error", "mean throttle", "allocation"):
+        table.add_column(col, justify="left" if col in ("preset", "allocation") else "right")
+    for p in s["presets"]:
+        alloc = ", ".join(f"{k} {100 * v:.0f} %" for k, v in sorted(p.allocation_share.items()))
+        table.add_row(p.preset, f"{p.seconds:.1f} s", f"{100 * p.position_std_m:.1f} cm",
+                      f"{100 * p.mean_error_m:.1f} cm", f"{100 * p.mean_throttle:.1f} %", alloc)
+    out.print(table)
+    states = ", ".join(f"{k} {v:.1f} s" for k, v in s["states_s"].items())
+    out.print(f"supervisor: {states}; failsafes: {len(s['failsafes'])}"
+              + "".join(f"\n  {e.t_s:.2f} s {e.text}" for e in s["failsafes"]))
+    pe, lat, step = s["period_error_us"], s["latency_us"], s["step_us"]
+    out.print(f"loop: {s['ticks']} ticks at {comp.aircraft.controller.rate_hz:g} Hz, {s['overruns']} overruns; period "
+              f"error p50 {pe[0]:.0f} us, p99 {pe[1]:.0f} us, max {pe[2]:.0f} us; controller step p50 {step[0]:.0f} us;"
+              f" input age at send p50 {lat[0] / 1000:.1f} ms, p99 {lat[1] / 1000:.1f} ms")
+    ls = s["link"]
+    out.print(f"link: {ls.received} messages in ({ls.bad_data} bad, {ls.foreign} foreign), {ls.sent_setpoints} "
+              f"setpoints out; telemetry rejected: {s['rejected'] or 'none'}")
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def run_demo(args, out: Console) -> int:
+    """SITL in a subprocess + the companion here: engage, BASE then SAOS, summary."""
+    if not (args.duration > 10 and math.isfinite(args.duration)):
+        raise ConfigError([f"--duration: expected more than 10 seconds, got {args.duration}"])
+    port = free_udp_port()
+    sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--flavour", args.flavour,
+                             "--port", str(port), "--gcs-port", "0", "--duration", str(args.duration + 15),
+                             "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    out.print(f"simulated {args.flavour} autopilot on udp 127.0.0.1:{port} (pid {sitl.pid}); companion engaging "
+              f"with BASE, switching to SAOS at {args.duration / 2:g} s")
+    cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "engage.mode": "request",
+                                            "preset": "BASE"})
+    comp = Companion(cfg, on_event=lambda e: out.print(f"{e.t_s:7.2f} s  {e.source}: {e.text}"))
+    previous = _install_sigterm(comp)
+    try:
+        t_end = time.monotonic() + 10.0
+        while comp.heartbeat_ns is None and time.monotonic() < t_end and sitl.poll() is None:
+            comp.tick()
+            time.sleep(0.01)
+        if comp.heartbeat_ns is None:
+            err = sitl.stderr.read() if sitl.poll() is not None else ""
+            raise ConfigError([f"demo: the simulated autopilot did not answer within 10 s {err.strip()}"])
+        comp.request_engage()
+        switch = threading.Timer(args.duration / 2, lambda: comp.set_preset("SAOS", "demo"))
+        switch.daemon = True
+        switch.start()
+        comp.run(args.duration)
+        switch.cancel()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        comp.stop()
+        comp.close()
+        sitl.terminate()
+        try:
+            sitl.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            sitl.kill()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    print_summary(comp, out)
+    return 0

@@ -1,0 +1,190 @@
+"""The companion against the simulated autopilot over real UDP sockets on loopback, both flavours."""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from saos_companion.runtime.commands import free_udp_port  # noqa: E402
+from saos_companion.runtime.companion import Companion  # noqa: E402
+from saos_companion.runtime.config import load_companion_config  # noqa: E402
+from saos_companion.runtime.supervisor import State  # noqa: E402
+from saos_companion.runtime.view import handle_key  # noqa: E402
+from sitl.autopilot.config import load_sitl_config  # noqa: E402
+from sitl.autopilot.server import SitlServer  # noqa: E402
+
+
+class Flight:
+    """A SITL server thread and a companion loop thread on fresh loopback ports."""
+
+    def __init__(self, flavour="px4", sitl=None, companion=None, gcs=False):
+        self.port = free_udp_port()
+        self.gcs_port = free_udp_port() if gcs else 0
+        s_over = {"flavour": flavour, "link.companion_port": self.port, "link.gcs_port": self.gcs_port,
+                  **(sitl or {})}
+        self.sitl = SitlServer(load_sitl_config("default", s_over)).start()
+        c_over = {"link.connection": f"udpout:127.0.0.1:{self.port}", "engage.mode": "request", **(companion or {})}
+        self.comp = Companion(load_companion_config("default", c_over))
+        self.comp.request_engage()
+        self.thread = threading.Thread(target=self.comp.run, daemon=True)
+        self.thread.start()
+
+    def wait_for(self, predicate, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            time.sleep(0.02)
+        return False
+
+    def error_m(self):
+        s = self.sitl.vehicle.plant.state
+        return math.dist((s.x[0], s.y[0], s.z[0]), self.comp.ref.position_ned_m)
+
+    def stop_companion(self):
+        self.comp.stop()
+        self.thread.join(timeout=2)
+
+    def close(self):
+        self.stop_companion()
+        self.comp.close()
+        self.sitl.stop()
+
+
+@pytest.fixture
+def flights():
+    made = []
+
+    def make(*args, **kw):
+        f = Flight(*args, **kw)
+        made.append(f)
+        return f
+
+    yield make
+    for f in made:
+        f.close()
+
+
+def engaged(f):
+    return f.comp.supervisor.state == State.ENGAGED
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_companion_engages_and_holds_the_reference(flights, flavour):
+    f = flights(flavour)
+    assert f.wait_for(lambda: engaged(f), 6.0), f.comp.events
+    assert f.sitl.vehicle.mode == f.sitl.flavour.accepting_mode and f.sitl.vehicle.flying_setpoint
+    time.sleep(6.0)
+    assert engaged(f) and f.error_m() < 0.1
+    assert f.sitl.vehicle.setpoints_accepted > 400
+    assert f.comp.link.stats.bad_data == 0 and not f.comp.telemetry.rejected
+
+
+@pytest.mark.parametrize("flavour, timeout_s", [("px4", 1.0), ("ardupilot", 3.0)])
+def test_when_setpoints_stop_the_autopilot_failsafe_takes_over(flights, flavour, timeout_s):
+    f = flights(flavour)
+    assert f.wait_for(lambda: f.sitl.vehicle.flying_setpoint, 6.0)
+    f.stop_companion()                               # the companion dies: no more setpoints
+    t_stop = f.sitl.vehicle.t
+    assert f.wait_for(lambda: not f.sitl.vehicle.flying_setpoint, timeout_s + 1.0)
+    took_over = f.sitl.vehicle.t - t_stop
+    assert timeout_s - 0.1 <= took_over <= timeout_s + 0.3
+    expected_mode = "HOLD" if flavour == "px4" else "GUIDED"      # ArduPlane stays in GUIDED, axes revert
+    assert f.sitl.vehicle.mode == expected_mode
+    time.sleep(2.0)                                  # the autopilot's own hold keeps it flying
+    assert f.error_m() < 0.4
+
+
+def test_holds_with_packet_loss_and_jitter(flights):
+    f = flights("px4", sitl={"faults.loss_pct": 20.0, "faults.jitter_ms": 30.0})
+    assert f.wait_for(lambda: engaged(f), 8.0), f.comp.events
+    time.sleep(8.0)
+    assert engaged(f), f.comp.events
+    assert f.error_m() < 0.15
+    assert not [e for e in f.comp.events if "FAILSAFE" in e.text]
+    assert f.sitl.ports[0].stats.dropped_out > 100
+
+
+def test_pose_loss_stops_setpoints_within_two_periods_of_the_timeout(flights):
+    f = flights("px4", sitl={"faults.pose_dropout_s": [5.0, 3.0]})
+    assert f.wait_for(lambda: engaged(f), 5.0)
+    assert f.wait_for(lambda: f.comp.supervisor.state == State.FAILSAFE, 6.0), f.comp.events
+    time.sleep(0.3)
+    comp = f.comp
+    last_pose = comp.telemetry.pose.t_ns
+    sent = np.array(comp.stats.sent_ns)
+    after = sent[sent > last_pose]
+    limit = comp.cfg.safety.pose_timeout_s * 1e9 + 2 * comp.period_ns
+    assert after.size > 0 and (after.max() - last_pose) <= limit
+    assert "pose stale" in comp.supervisor.reason
+
+
+def _gcs(f):
+    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{f.gcs_port}", source_system=255, source_component=190,
+                                      dialect="ardupilotmega")
+    conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE)
+    return conn
+
+
+def _await(conn, kind, timeout=3.0, cond=lambda m: True):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = conn.recv_match(type=kind, blocking=True, timeout=0.1)
+        if m is not None and cond(m):
+            return m
+    return None
+
+
+def test_preset_switch_by_rc_mavlink_command_parameter_and_keyboard(flights):
+    f = flights("px4", gcs=True)
+    assert f.wait_for(lambda: engaged(f), 6.0)
+    comp = f.comp
+    comp.set_preset("BASE", "test")
+    f.sitl.set_rc(6, 1500)
+    time.sleep(0.5)
+    f.sitl.set_rc(6, 1900)                                          # the pilot flips the switch up
+    assert f.wait_for(lambda: comp.preset == "SAOS", 2.0)
+    f.sitl.set_rc(6, 1100)
+    assert f.wait_for(lambda: comp.preset == "BASE", 2.0)
+    gcs = _gcs(f)
+    time.sleep(0.3)
+    gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_1, 0, 3, 0, 0, 0, 0, 0, 0)   # index 3 = AOS-E
+    ack = _await(gcs, "COMMAND_ACK", cond=lambda m: m.command == mav.MAV_CMD_USER_1)
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED and comp.preset == "AOS-E"
+    gcs.mav.param_set_send(1, 191, b"SAOS_PRESET", 5.0, mav.MAV_PARAM_TYPE_REAL32)
+    pv = _await(gcs, "PARAM_VALUE", cond=lambda m: m.param_id == "SAOS_PRESET")
+    assert pv is not None and pv.param_value == 5.0 and comp.preset == "AOS-E-SW"
+    handle_key(comp, "2")
+    assert comp.preset == "AOS-A"
+    sources = [e.source for e in comp.events if "preset" in e.text]
+    assert {"rc6", "mavlink", "mavlink-param", "keyboard"} <= set(sources)
+    gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_2, 0, 1.2, math.nan, math.nan, 0, 0, 0, 0)
+    assert _await(gcs, "COMMAND_ACK", cond=lambda m: m.command == mav.MAV_CMD_USER_2) is not None
+    assert comp.ref.position_ned_m[0] == pytest.approx(1.2)
+    gcs.close()
+
+
+def test_garbage_on_the_link_and_nan_fields_do_not_crash_it(flights):
+    f = flights("ardupilot", sitl={"faults.nan_pct": 3.0})
+    assert f.wait_for(lambda: engaged(f), 6.0)
+    rng = np.random.default_rng(0)
+    local = f.comp.link.conn.port.getsockname()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for _ in range(300):
+            s.sendto(rng.integers(0, 256, rng.integers(1, 300)).astype(np.uint8).tobytes(), local)
+            s.sendto(bytes([0xFD]) + rng.integers(0, 256, 40).astype(np.uint8).tobytes(), ("127.0.0.1", f.port))
+    time.sleep(3.0)
+    assert f.thread.is_alive() and engaged(f), f.comp.events
+    assert f.comp.link.stats.bad_data > 0 or f.comp.link.stats.foreign > 0
+    assert sum(f.comp.telemetry.rejected.values()) > 10
+    assert f.error_m() < 0.15
