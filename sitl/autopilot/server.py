@@ -78,7 +78,6 @@ class SitlServer:
             if port == 0:
                 continue
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             sock.bind((cfg.link.bind_host, port))
             sock.setblocking(False)
             parser = mav.MAVLink(None, srcSystem=0, srcComponent=0)

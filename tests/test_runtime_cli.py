@@ -1,0 +1,61 @@
+"""`saos demo`, `saos sitl` and `saos run` as a user starts them: subprocesses, signals, bad input."""
+
+from __future__ import annotations
+
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+from saos_companion.cli import main
+from saos_companion.runtime.commands import free_udp_port
+
+SAOS = [sys.executable, "-m", "saos_companion.cli"]
+
+
+def test_demo_flies_base_then_saos_and_reports(tmp_path):
+    done = subprocess.run(SAOS + ["demo", "--duration", "16"], capture_output=True, text=True, timeout=90)
+    assert done.returncode == 0, done.stderr
+    text = done.stdout
+    assert "ENGAGING -> ENGAGED" in text and "preset BASE -> SAOS" in text
+    table = text.split("hover per preset")[1]
+    assert "BASE" in table and "SAOS" in table and "failsafes: 0" in text
+    assert "Traceback" not in done.stderr
+
+
+def test_run_stops_cleanly_on_sigterm_and_setpoints_stop():
+    port = free_udp_port()
+    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "60"])
+    try:
+        run = subprocess.Popen(SAOS + ["run", "--connection", f"udpout:127.0.0.1:{port}", "--engage", "request",
+                                       "--engage-now", "--no-view"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+        time.sleep(7.0)
+        run.send_signal(signal.SIGTERM)
+        out, err = run.communicate(timeout=10)
+        assert run.returncode == 0, err
+        assert "ENGAGED" in out and "hover per preset" in out and "Traceback" not in err
+    finally:
+        sitl.terminate()
+        sitl.wait(timeout=5)
+
+
+def test_bad_connection_string_is_one_line(capsys):
+    assert main(["run", "--connection", "/dev/does-not-exist", "--duration", "1", "--no-view"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot open '/dev/does-not-exist'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_sitl_port_in_use_is_one_line(capsys):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        assert main(["sitl", "--port", str(port), "--gcs-port", "0", "--duration", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot open UDP port" in err and "Traceback" not in err
+
+
+def test_sitl_bad_dropout_and_flavour(capsys):
+    assert main(["sitl", "--pose-dropout", "soon", "--quiet"]) == 2
+    assert "START:DURATION" in capsys.readouterr().err

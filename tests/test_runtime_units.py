@@ -1,0 +1,128 @@
+"""Supervisor transitions and telemetry validation, without sockets."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from saos_companion.params import ConfigError  # noqa: E402
+from saos_companion.runtime.config import SafetyConfig, load_companion_config  # noqa: E402
+from saos_companion.runtime.supervisor import Situation, State, Supervisor  # noqa: E402
+from saos_companion.runtime.telemetry import TelemetryStore, quat_from_euler_zyx  # noqa: E402
+from saos_companion.control.frames import quat_from_zyx  # noqa: E402
+
+ENC = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+
+
+def situation(**kw):
+    base = dict(now_s=0.0, autopilot_alive=True, inputs_ok=True, problems=[], in_box=True, output_ok=True,
+                accepting_mode=False, armed=True, engage_requested=False)
+    base.update(kw)
+    return Situation(**base)
+
+
+def test_supervisor_auto_engage_failsafe_and_release():
+    sv = Supervisor("auto")
+    sv.update(situation(inputs_ok=False, problems=["no pose yet"]))
+    assert sv.state == State.WAITING and not sv.sending
+    sv.update(situation())
+    assert sv.state == State.READY and not sv.sending
+    sv.update(situation(accepting_mode=True))
+    assert sv.state == State.ENGAGED and sv.sending
+    events = sv.update(situation(accepting_mode=True, in_box=False))
+    assert sv.state == State.FAILSAFE and not sv.sending and "outside the flight box" in events[0]
+    sv.update(situation(accepting_mode=True))               # stays latched while the mode accepts
+    assert sv.state == State.FAILSAFE
+    sv.update(situation(accepting_mode=False))
+    assert sv.state == State.READY
+
+
+def test_supervisor_px4_streams_before_the_mode_and_request_mode_times_out():
+    sv = Supervisor("auto")
+    sv.update(situation())
+    sv.update(situation(stream_before_mode=True))
+    assert sv.state == State.ENGAGING and sv.sending
+    sv.update(situation(accepting_mode=True, stream_before_mode=True))
+    assert sv.state == State.ENGAGED
+    rq = Supervisor("request", lead_s=1.0)
+    rq.update(situation())
+    rq.update(situation(now_s=0.1, engage_requested=True))
+    assert rq.state == State.ENGAGING and not rq.wants_mode_request(0.5) and rq.wants_mode_request(1.2)
+    rq.update(situation(now_s=5.0, engage_requested=True))
+    assert rq.state == State.READY and "did not switch" in rq.reason
+
+
+@pytest.mark.parametrize("field, value", [("inputs_ok", False), ("output_ok", False), ("autopilot_alive", False)])
+def test_any_bad_input_while_engaged_stops_sending(field, value):
+    sv = Supervisor("auto")
+    sv.update(situation())
+    sv.update(situation(accepting_mode=True))
+    sv.update(situation(accepting_mode=True, **{field: value}))
+    assert sv.state == State.FAILSAFE and not sv.sending
+
+
+def _store():
+    return TelemetryStore(SafetyConfig(), 9.81)
+
+
+def test_valid_messages_assemble_an_input_with_ned_acceleration():
+    t = _store()
+    now = 10**9
+    q = quat_from_zyx(0.1, 0.05, 0.2)
+    t.update(ENC.local_position_ned_encode(0, 1.0, 0.0, -2.8, 0.1, 0.0, 0.0), now)
+    t.update(ENC.attitude_quaternion_encode(0, *q, 0, 0, 0), now)
+    # a steady aircraft: specific force = -g along NED down, seen in body axes
+    import numpy as np
+    from saos_companion.control.frames import rotation_from_quat
+    f_body = rotation_from_quat(np.array(q)).T @ np.array([0.0, 0.0, -9.81])
+    t.update(ENC.highres_imu_encode(0, *f_body, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), now)
+    t.update(ENC.vfr_hud_encode(12.0, 0.0, 0, 3, 2.8, 0.0), now)
+    t.update(ENC.named_value_float_encode(0, b"AOA", 5.0), now)
+    inp = t.controller_input(now + 10**7)
+    assert inp is not None and inp.aoa_valid and inp.aoa_rad == pytest.approx(math.radians(5.0))
+    assert inp.accel_ned_mps2 == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    assert inp.position_ned_m == (1.0, 0.0, -2.8) and t.throttle.value == pytest.approx(0.03)
+    assert t.controller_input(now + 2 * 10**8) is None          # 200 ms later: stale
+    assert "pose stale" in t.problems(now + 2 * 10**8)[0]
+
+
+@pytest.mark.parametrize("msg, why", [
+    (ENC.local_position_ned_encode(0, math.nan, 0, 0, 0, 0, 0), "non-finite"),
+    (ENC.local_position_ned_encode(0, 1e6, 0, 0, 0, 0, 0), "out of range"),
+    (ENC.attitude_quaternion_encode(0, 0.5, 0.0, 0.0, 0.0, 0, 0, 0), "norm"),
+    (ENC.highres_imu_encode(0, math.inf, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), "acceleration"),
+    (ENC.vfr_hud_encode(-3.0, 0, 0, 0, 0, 0), "airspeed"),
+    (ENC.aoa_ssa_encode(0, 80.0, 0.0), "AoA"),
+    (ENC.airspeed_encode(0, 10.0, 0, 0.0, 1), "unhealthy"),
+])
+def test_invalid_fields_are_rejected_and_counted(msg, why):
+    t = _store()
+    assert not t.update(msg, 0)
+    assert why in t.last_rejection and sum(t.rejected.values()) == 1
+
+
+def test_without_aoa_the_input_says_so():
+    t = _store()
+    for m in (ENC.local_position_ned_encode(0, 0, 0, -2, 0, 0, 0), ENC.attitude_quaternion_encode(0, 1, 0, 0, 0, 0, 0, 0),
+              ENC.highres_imu_encode(0, 0, 0, -9.81, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), ENC.vfr_hud_encode(11, 0, 0, 0, 0, 0)):
+        t.update(m, 0)
+    inp = t.controller_input(0)
+    assert inp is not None and not inp.aoa_valid and math.isnan(inp.aoa_rad)
+
+
+def test_euler_fallback_matches_the_frames_convention():
+    assert quat_from_euler_zyx(0.2, -0.1, 1.0) == pytest.approx(quat_from_zyx(0.2, -0.1, 1.0))
+
+
+def test_companion_file_errors(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("reference_ned_m: [9, 0, -2]\nlink:\n  conection: udp:1\nengage:\n  mode: maybe\n")
+    with pytest.raises(ConfigError) as err:
+        load_companion_config(f)
+    text = str(err.value)
+    assert "did you mean connection" in text and "engage.mode" in text and "inside safety.flight_box" in text
