@@ -72,7 +72,7 @@ class Companion:
     def __init__(self, cfg: CompanionConfig, link: MavLink | None = None,
                  on_event: Callable[[Event], None] | None = None):
         self.cfg = cfg
-        self.aircraft = load_aircraft_config(cfg.aircraft)
+        self.aircraft = load_aircraft_config(cfg.aircraft, {"controller.rate_hz": cfg.rate_hz} if cfg.rate_hz else None)
         self.preset = (cfg.preset or self.aircraft.controller.preset).upper()
         if self.preset not in PRESETS:
             raise ValueError(f"unknown preset {self.preset!r}")

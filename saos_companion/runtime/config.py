@@ -76,6 +76,7 @@ class LoopConfig:
 class CompanionConfig:
     aircraft: str = param("eclipson_c", "aircraft file (configs/aircraft) with the controller's settings")
     preset: str = param("", "preset at start (default: the aircraft file's)")
+    rate_hz: float = param(0.0, "control rate (0: the aircraft file's controller.rate_hz)", "Hz", min=0.0, max=1000.0)
     reference_ned_m: tuple[float, float, float] = param((1.1, 0.0, -2.8), "where to hover", "m")
     heading_rad: float = param(0.0, "which way to face (into the wind)", "rad", deg=True)
     link: LinkConfig = section(LinkConfig)
