@@ -105,8 +105,9 @@ def test_when_setpoints_stop_the_autopilot_failsafe_takes_over(flights, flavour,
     assert f.error_m() < 0.4
 
 
-def test_holds_with_packet_loss_and_jitter(flights):
-    f = flights("px4", sitl={"faults.loss_pct": 20.0, "faults.jitter_ms": 30.0})
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_holds_with_packet_loss_and_jitter(flights, flavour):
+    f = flights(flavour, sitl={"faults.loss_pct": 20.0, "faults.jitter_ms": 30.0})
     assert f.wait_for(lambda: engaged(f), 8.0), f.comp.events
     time.sleep(8.0)
     assert engaged(f), f.comp.events
@@ -115,8 +116,9 @@ def test_holds_with_packet_loss_and_jitter(flights):
     assert f.sitl.ports[0].stats.dropped_out > 100
 
 
-def test_pose_loss_stops_setpoints_within_two_periods_of_the_timeout(flights):
-    f = flights("px4", sitl={"faults.pose_dropout_s": [5.0, 3.0]})
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_pose_loss_stops_setpoints_within_two_periods_of_the_timeout(flights, flavour):
+    f = flights(flavour, sitl={"faults.pose_dropout_s": [5.0, 3.0]})
     assert f.wait_for(lambda: engaged(f), 5.0)
     assert f.wait_for(lambda: f.comp.supervisor.state == State.FAILSAFE, 6.0), f.comp.events
     time.sleep(0.3)
@@ -146,7 +148,7 @@ def _await(conn, kind, timeout=3.0, cond=lambda m: True):
 
 
 def test_preset_switch_by_rc_mavlink_command_parameter_and_keyboard(flights):
-    f = flights("px4", gcs=True)
+    f = flights("px4", gcs=True, companion={"switch.rc_reference_channel": 7})
     assert f.wait_for(lambda: engaged(f), 6.0)
     comp = f.comp
     comp.set_preset("BASE", "test")
@@ -168,9 +170,20 @@ def test_preset_switch_by_rc_mavlink_command_parameter_and_keyboard(flights):
     assert comp.preset == "AOS-A"
     sources = [e.source for e in comp.events if "preset" in e.text]
     assert {"rc6", "mavlink", "mavlink-param", "keyboard"} <= set(sources)
+    # the reference moves by the same routes: ground-station command, parameter, RC switch, keyboard
     gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_2, 0, 1.2, math.nan, math.nan, 0, 0, 0, 0)
     assert _await(gcs, "COMMAND_ACK", cond=lambda m: m.command == mav.MAV_CMD_USER_2) is not None
     assert comp.ref.position_ned_m[0] == pytest.approx(1.2)
+    gcs.mav.param_set_send(1, 191, b"SAOS_REF_Y", 0.1, mav.MAV_PARAM_TYPE_REAL32)
+    assert _await(gcs, "PARAM_VALUE", cond=lambda m: m.param_id == "SAOS_REF_Y") is not None
+    assert comp.ref.position_ned_m[1] == pytest.approx(0.1)
+    f.sitl.set_rc(7, 1500)
+    time.sleep(0.5)
+    f.sitl.set_rc(7, 1900)                                          # high band: 0.2 m up from the configured one
+    assert f.wait_for(lambda: comp.ref.position_ned_m[2] == pytest.approx(comp.cfg.reference_ned_m[2] - 0.2), 2.0)
+    handle_key(comp, "w")
+    assert comp.ref.position_ned_m[0] == pytest.approx(comp.cfg.reference_ned_m[0] + 0.1)
+    assert {"mavlink", "mavlink-param", "rc7", "keyboard"} <= {e.source for e in comp.events if "reference" in e.text}
     gcs.close()
 
 

@@ -65,6 +65,9 @@ def run_companion(args, out: Console) -> int:
 
 def print_summary(comp: Companion, out: Console) -> None:
     s = summarise(comp)
+    if comp.flavour is None:
+        out.print(f"no autopilot was heard on {comp.cfg.link.connection} (system {comp.cfg.link.autopilot_system}, "
+                  f"component {comp.cfg.link.autopilot_component})")
     table = Table(title="hover per preset (engaged, 5 s after each switch left out)")
     for col in ("preset", "time", "position STD", "mean error", "mean throttle", "allocation"):
         table.add_column(col, justify="left" if col in ("preset", "allocation") else "right")

@@ -95,6 +95,7 @@ class Companion:
         self.mode_requested = False
         self.next_heartbeat_ns = 0
         self.rc_band: str | None = None
+        self.rc_reference_band: str | None = None
         self.last_output = None
         self.output_ok = True
         self.streams_requested = False
@@ -170,18 +171,30 @@ class Companion:
         self.autopilot_armed = bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
         self.heartbeat_ns = t_ns
 
-    def _rc_switch(self) -> None:
+    def _band(self, channel: int) -> str | None:
         sw = self.cfg.switch
-        if sw.rc_channel <= 0 or self.telemetry.rc is None:
-            return
-        pwm = self.telemetry.rc.value[sw.rc_channel - 1]
-        if not pwm or pwm == 65535:
-            return
-        band = "low" if pwm < sw.rc_low_max_us else "high" if pwm > sw.rc_high_min_us else "mid"
-        if band != self.rc_band:
+        if channel <= 0 or self.telemetry.rc is None:
+            return None
+        pwm = self.telemetry.rc.value[channel - 1]
+        if not pwm or pwm == 65535:          # channel not present
+            return None
+        return "low" if pwm < sw.rc_low_max_us else "high" if pwm > sw.rc_high_min_us else "mid"
+
+    def _rc_switch(self) -> None:
+        """Act on a switch only when it moves (its position at start is not a command)."""
+        sw = self.cfg.switch
+        band = self._band(sw.rc_channel)
+        if band is not None and band != self.rc_band:
             if self.rc_band is not None and band != "mid":
                 self.set_preset(sw.rc_low_preset if band == "low" else sw.rc_high_preset, f"rc{sw.rc_channel}")
             self.rc_band = band
+        band = self._band(sw.rc_reference_channel)
+        if band is not None and band != self.rc_reference_band:
+            if self.rc_reference_band is not None:
+                offset = {"low": sw.rc_reference_low_offset_m, "high": sw.rc_reference_high_offset_m}.get(band, (0, 0, 0))
+                base = self.cfg.reference_ned_m
+                self.move_reference(*(b + o for b, o in zip(base, offset)), f"rc{sw.rc_reference_channel}")
+            self.rc_reference_band = band
 
     def _on_command(self, m) -> None:
         if m.command == USER_CMD_PRESET:
