@@ -100,6 +100,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return run_demo(args, out)
 
 
+def cmd_log(args: argparse.Namespace) -> int:
+    from .flightlog.commands import run_log_command
+    return run_log_command(args, out)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="saos", description="SAOS companion: switched INDI soaring control")
     parser.add_argument("--version", action="version", version=f"saos {__version__}")
@@ -133,6 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--aoa-dropout", metavar="START:DURATION", help="fault: no AoA from START for DURATION s")
     sitl.add_argument("--duration", type=float, help="stop after this many simulated seconds")
     sitl.add_argument("--quiet", action="store_true", help="print nothing")
+    sitl.add_argument("--log", metavar="FILE", help="log the simulator's truth (50 Hz) to this MCAP file")
     sitl.set_defaults(func=cmd_sitl_serve)
     sitl_sub = sitl.add_subparsers(dest="sitl_command", required=False)
     smap = sitl_sub.add_parser("map", help="draw where zero-throttle hovering is possible (excess-updraft map)")
@@ -154,12 +160,30 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, help="stop after this many seconds")
     run.add_argument("--no-view", action="store_true", help="print events instead of the live view")
     run.add_argument("--params", action="store_true", help="list every companion tunable and exit")
+    run.add_argument("--log-dir", help="where the MCAP flight log goes (default: the file's log.directory, logs/)")
+    run.add_argument("--no-log", action="store_true", help="do not write a flight log")
     run.set_defaults(func=cmd_run)
 
     demo = sub.add_parser("demo", help="start the SITL and the companion, fly BASE then SAOS, print what happened")
     demo.add_argument("--flavour", choices=("px4", "ardupilot"), default="px4")
     demo.add_argument("--duration", type=float, default=60.0, help="seconds of flight (default %(default)s)")
+    demo.add_argument("--no-log", action="store_true", help="do not write a flight log (default: logs/)")
     demo.set_defaults(func=cmd_demo)
+
+    logp = sub.add_parser("log", help="inspect MCAP flight logs: summary, plot, export, recover")
+    log_sub = logp.add_subparsers(dest="log_command", required=True)
+    for name, text in (("summary", "what happened: channels, states, presets, hover error, failsafes, timing"),
+                       ("plot", "the paper's figure (throttle, AoA, attitude, position; switching shaded) and the "
+                                "trajectory, as PNG"),
+                       ("export", "one CSV per channel"), ("recover", "rewrite a crashed log as a complete one")):
+        p = log_sub.add_parser(name, help=text)
+        p.add_argument("file", help="an MCAP log written by saos run, saos sitl or saos sweep")
+        if name in ("plot", "export", "recover"):
+            p.add_argument("--out", help={"plot": "PNG to write (default FILE.png; the trajectory goes to "
+                                                  "FILE_trajectory.png)",
+                                          "export": "folder for the CSVs (default FILE_csv/)",
+                                          "recover": "output file (default FILE_recovered.mcap)"}[name])
+        p.set_defaults(func=cmd_log)
 
     sweep = sub.add_parser("sweep", help="the paper's ablation: presets x random references, batched in-process")
     sweep.add_argument("--aircraft", help="controller's aircraft file (default eclipson_c)")
@@ -177,6 +201,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="fly every value of a parameter: wind.*, plant.*, aircraft.* or sweep.* keys, e.g. "
                             "wind.ojf_ramp.speed_mps=9,10.5,12 (repeat for a grid)")
     sweep.add_argument("--out", help="output folder (default sweep-<date>-<time>)")
+    sweep.add_argument("--log-refs", metavar="J,K", help="also write MCAP logs of every preset's run at these "
+                                                        "reference indices")
     sweep.add_argument("--no-plots", action="store_true", help="write CSV and JSON only")
     sweep.set_defaults(func=cmd_sweep)
     return parser

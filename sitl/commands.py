@@ -61,7 +61,7 @@ def _sweep_values(args: argparse.Namespace) -> dict[str, Any]:
     values: dict[str, Any] = {}
     for key, attr in (("aircraft", "aircraft"), ("plant", "plant"), ("wind", "wind"), ("presets", "presets"),
                       ("axes", "axes"), ("references", "refs"), ("duration_s", "duration"), ("seed", "seed"),
-                      ("initial", "initial")):
+                      ("initial", "initial"), ("log_references", "log_refs")):
         v = getattr(args, attr, None)
         if v is not None:
             values[key] = v
@@ -159,9 +159,17 @@ def run_sitl(args, out: Console) -> int:
             overrides[key] = [t0, dur]
     cfg = load_sitl_config(args.config, overrides)
     log = (lambda text: None) if args.quiet else (lambda text: out.print(text))
+    truth = None
+    if args.log:
+        from saos_companion.flightlog.writer import FlightLog
+        truth = FlightLog(args.log, metadata={"sitl": {"flavour": cfg.flavour, "aircraft": cfg.aircraft,
+                                                       "wind": cfg.wind, "start_ned_m": str(list(cfg.start_ned_m))}},
+                          device=f"sitl-{cfg.aircraft}")
     try:
-        server = SitlServer(cfg, log=log)
+        server = SitlServer(cfg, log=log, truth_log=truth)
     except OSError as exc:
+        if truth is not None:
+            truth.close()
         raise ConfigError([f"saos sitl: cannot open UDP port {cfg.link.companion_port} on {cfg.link.bind_host}: "
                            f"{exc.strerror or exc}"]) from None
     signal.signal(signal.SIGTERM, lambda *a: server.stop_event.set())
@@ -176,4 +184,6 @@ def run_sitl(args, out: Console) -> int:
         pass
     finally:
         server.stop()
+        if truth is not None:
+            truth.close()
     return 0

@@ -172,11 +172,44 @@ def plot_trajectories(sr: SettingResult, fmap, path: Path) -> str:
     return f"reference {j}"
 
 
+def write_run_logs(result: SweepResult, out_dir: Path) -> list[Path]:
+    """MCAP logs of the chosen runs' truth (simulated time as log time), the same format as flights."""
+    from saos_companion.control.backend import SCALAR
+    from saos_companion.control.frames import quat_from_zxy
+    from saos_companion.flightlog.writer import FlightLog
+    written = []
+    for i, sr in enumerate(result.settings):
+        suffix = "" if len(result.settings) == 1 else f"-setting{i + 1}"
+        for (preset, variant, j), rows in sr.run_logs.items():
+            name = f"run-{preset}{'' if variant == '-' else '-' + variant}-ref{j}{suffix}.mcap"
+            m = sr.metrics
+            row_index = next(g.rows.start + j for g in sr.groups if g.preset == preset and g.variant == variant)
+            log = FlightLog(out_dir / name, device=f"sweep-{sr.setting.aircraft.airframe.name}", metadata={"run": {
+                "preset": preset, "variant": variant, "reference": str(j),
+                "reference_ned_m": str([round(float(v), 4) for v in sr.refs[:, j]]), "setting": sr.setting.label,
+                "converged": str(bool(m["converged"][row_index])), "reason": str(m["reason"][row_index])}})
+            for (t, x, y, z, vx, vy, vz, roll, pitch, yaw, thrust, aoa, throttle, reduced, active) in rows:
+                if not active:
+                    log.event(f"run diverged: {m['reason'][row_index]}", "warning", t_ns=int(t * 1e9))
+                    break
+                t_ns = int(t * 1e9)
+                pos = [float(x), float(y), float(z)]
+                log.log("/truth/state", {"position_ned_m": pos, "velocity_ned_mps": [float(vx), float(vy), float(vz)],
+                                         "roll_rad": float(roll), "pitch_rad": float(pitch), "yaw_rad": float(yaw),
+                                         "thrust_n": float(thrust), "aoa_rad": float(aoa), "airspeed_mps": None,
+                                         "mode": "reduced" if reduced else "full", "throttle": float(throttle)}, t_ns)
+                log.pose(pos, quat_from_zxy(float(roll), float(pitch), float(yaw), xp=SCALAR), t_ns, topic="/truth/pose")
+            log.close()
+            written.append(log.path)
+    return written
+
+
 def write_outputs(result: SweepResult, out_dir: Path, plots: bool = True) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     written = [out_dir / "runs.csv", out_dir / "summary.json"]
     write_runs_csv(result, written[0])
     write_summary_json(result, written[1], {"wall_s": result.wall_s})
+    written += write_run_logs(result, out_dir)
     if not plots:
         return written
     from .feasibility import compute_map, slice_for

@@ -68,8 +68,20 @@ class SweepParams:
                                       min=0.0)
     feasible_band_mps: float = param(DEFAULT_BAND_MPS, "|excess updraft| counted as zero-throttle feasible",
                                      "m/s", min=0.0)
+    log_references: str = param("", "comma-separated reference indices whose runs (every preset) are also "
+                                "written as MCAP logs of the truth into the output folder")
     protocol: ProtocolParams = section(ProtocolParams)
     sim: SimParams = section(SimParams)
+
+    def logged_references(self) -> list[int]:
+        try:
+            out = [int(v) for v in self.log_references.split(",") if v.strip()]
+        except ValueError:
+            raise ConfigError([f"sweep: log_references: expected indices like 0,3, got {self.log_references!r}"]) from None
+        bad = [j for j in out if not 0 <= j < self.references]
+        if bad:
+            raise ConfigError([f"sweep: log_references: {bad} outside 0..{self.references - 1}"])
+        return out
 
     def preset_list(self) -> list[str]:
         if self.presets.strip().lower() == "all":
@@ -158,6 +170,7 @@ def resolve_settings(base: SweepParams, vary: list[tuple[str, list[Any]]],
             aero = plant_aero(plant, plant_name)
             wind_cfg = load_wind_config(sweep.wind, scoped["wind"])
             sweep.preset_list()
+            sweep.logged_references()
         except ConfigError as exc:
             errors.extend(exc.messages)
             continue
@@ -266,6 +279,7 @@ class SettingResult:
     trajectory: np.ndarray  # (T, 3, N) float32
     axis_heading_rad: float
     wall_s: float
+    run_logs: dict = field(default_factory=dict)   # (preset, variant, reference) -> recorded truth
 
 
 @dataclass
@@ -313,6 +327,8 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
     traj_t: list[float] = []
     traj: list[np.ndarray] = []
     ticks = [0]
+    logged = {(g.preset, g.variant, j): g.rows.start + j for g in groups for j in sw.logged_references()}
+    run_logs: dict = {key: [] for key in logged}
 
     def observe(tick: Tick) -> None:
         s = tick.state
@@ -320,6 +336,10 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
         for reason in ("stall", "left"):
             metrics.diverge(tick.t, flight.reason == reason, reason)
         flight.freeze(~metrics.active, "std")
+        for key, row in logged.items():
+            run_logs[key].append((tick.t, s.x[row], s.y[row], s.z[row], s.vx[row], s.vy[row], s.vz[row], s.roll[row],
+                                  s.pitch[row], s.yaw[row], s.thrust_n[row], tick.aoa_rad[row], tick.throttle[row],
+                                  bool(tick.reduced[row]), bool(tick.active[row])))
         if ticks[0] % every == 0:
             traj_t.append(tick.t)
             traj.append(np.stack([s.x, s.y, s.z]).astype(np.float32))
@@ -329,7 +349,7 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
     flight.run(sw.duration_s, [observe], progress, timings)
     result = metrics.finish(sw.duration_s)
     return SettingResult(setting, refs, starts, groups, result, np.array(traj_t), np.array(traj), heading,
-                         time.perf_counter() - t0)
+                         time.perf_counter() - t0, run_logs)
 
 
 def run_sweep(settings: list[Setting], progress: Callable[[int, float], None] | None = None) -> SweepResult:

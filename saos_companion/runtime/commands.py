@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
@@ -29,6 +30,44 @@ def _install_sigterm(comp: Companion):
         return None
 
 
+def open_flight_log(cfg, config_name, out: Console, kind: str = "flight"):
+    """The MCAP log of this run, with the configs attached, or None if logging is off."""
+    if not cfg.log.enabled:
+        return None
+    import datetime
+    import os
+
+    from ..config import resolve_aircraft_path, resolve_config_path
+    from ..flightlog.writer import FlightLog, log_file_name, sha256
+    attachments = {}
+    for label, path in (("companion.yaml", resolve_config_path(config_name, "companion")),
+                        ("aircraft.yaml", resolve_aircraft_path(cfg.aircraft))):
+        try:
+            attachments[label] = ("application/yaml", path.read_bytes())
+        except OSError:
+            pass
+    path = log_file_name(Path(cfg.log.directory), cfg.aircraft, kind)
+    try:
+        log = FlightLog(path, metadata={"flight": {
+            "aircraft": cfg.aircraft, "preset": cfg.preset or "(aircraft file)", "connection": cfg.link.connection,
+            "reference_ned_m": str(list(cfg.reference_ned_m)), "start_utc": datetime.datetime.utcnow().isoformat() + "Z",
+            "config_sha256": sha256(attachments.get("companion.yaml", ("", b""))[1]), "pid": str(os.getpid())}},
+            attachments=attachments, device=cfg.aircraft)
+    except OSError as exc:
+        raise ConfigError([f"log.directory {cfg.log.directory}: cannot write a log there: {exc.strerror or exc}"]) from None
+    out.print(f"logging to {path}")
+    return log
+
+
+def close_flight_log(log, out: Console) -> None:
+    if log is None:
+        return
+    log.close()
+    note = f" ({log.dropped} dropped)" if log.dropped else ""
+    err = f"; logging stopped early: {log.error}" if log.error else ""
+    out.print(f"log: {log.written} messages written{note} to {log.path}{err}")
+
+
 def run_companion(args, out: Console) -> int:
     overrides = {}
     if args.connection:
@@ -37,10 +76,16 @@ def run_companion(args, out: Console) -> int:
         overrides["engage.mode"] = args.engage
     if args.preset:
         overrides["preset"] = args.preset
+    if args.log_dir:
+        overrides["log.directory"] = args.log_dir
+    if args.no_log:
+        overrides["log.enabled"] = False
     cfg = load_companion_config(args.config, overrides)
+    log = open_flight_log(cfg, args.config, out)
     try:
-        comp = Companion(cfg)
+        comp = Companion(cfg, log=log)
     except LinkError as exc:
+        close_flight_log(log, out)
         raise ConfigError([str(exc)]) from None
     previous = _install_sigterm(comp)
     try:
@@ -60,6 +105,7 @@ def run_companion(args, out: Console) -> int:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     print_summary(comp, out)
+    close_flight_log(log, out)
     return 0
 
 
@@ -105,8 +151,9 @@ def run_demo(args, out: Console) -> int:
     out.print(f"simulated {args.flavour} autopilot on udp 127.0.0.1:{port} (pid {sitl.pid}); companion engaging "
               f"with BASE, switching to SAOS at {args.duration / 2:g} s")
     cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "engage.mode": "request",
-                                            "preset": "BASE"})
-    comp = Companion(cfg, on_event=lambda e: out.print(f"{e.t_s:7.2f} s  {e.source}: {e.text}"))
+                                            "preset": "BASE", "log.enabled": not args.no_log})
+    log = open_flight_log(cfg, "default", out, kind="demo")
+    comp = Companion(cfg, on_event=lambda e: out.print(f"{e.t_s:7.2f} s  {e.source}: {e.text}"), log=log)
     previous = _install_sigterm(comp)
     try:
         t_end = time.monotonic() + 10.0
@@ -135,4 +182,7 @@ def run_demo(args, out: Console) -> int:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     print_summary(comp, out)
+    close_flight_log(log, out)
+    if log is not None:
+        out.print(f"inspect it: saos log summary {log.path}   (or open it in Foxglove)")
     return 0

@@ -70,7 +70,7 @@ class LoopStats:
 
 class Companion:
     def __init__(self, cfg: CompanionConfig, link: MavLink | None = None,
-                 on_event: Callable[[Event], None] | None = None):
+                 on_event: Callable[[Event], None] | None = None, log=None):
         self.cfg = cfg
         self.aircraft = load_aircraft_config(cfg.aircraft, {"controller.rate_hz": cfg.rate_hz} if cfg.rate_hz else None)
         self.preset = (cfg.preset or self.aircraft.controller.preset).upper()
@@ -100,17 +100,27 @@ class Companion:
         self.output_ok = True
         self.streams_requested = False
         self.stop_event = threading.Event()
+        self.log = log                                  # a flightlog.FlightLog, or None
+        self.unix_offset_ns = time.time_ns() - time.monotonic_ns()
+        if log is not None:
+            self.link.on_send = lambda msg: log.log(f"/mavlink/out/{msg.get_type()}", msg, self._unix())
 
     # --- events and in-flight changes -----------------------------------------------------
 
     def now_s(self, t_ns: int | None = None) -> float:
         return ((time.monotonic_ns() if t_ns is None else t_ns) - self.t0_ns) / 1e9
 
+    def _unix(self, t_ns: int | None = None) -> int:
+        return (time.monotonic_ns() if t_ns is None else t_ns) + self.unix_offset_ns
+
     def event(self, source: str, text: str) -> None:
         e = Event(self.now_s(), source, text)
         self.events.append(e)
         if self.on_event:
             self.on_event(e)
+        if self.log is not None:
+            level = "warning" if "FAILSAFE" in text or "refused" in text else "info"
+            self.log.event(text, level, name=source)
 
     def set_preset(self, name: str, source: str) -> bool:
         name = name.upper()
@@ -142,6 +152,8 @@ class Companion:
 
     def _handle(self, rx) -> None:
         m, kind = rx.msg, rx.msg.get_type()
+        if self.log is not None:
+            self.log.log(f"/mavlink/in/{kind}", m, self._unix(rx.t_ns))
         if rx.from_autopilot:
             if kind == "HEARTBEAT":
                 self._on_heartbeat(m, rx.t_ns)
@@ -291,11 +303,49 @@ class Companion:
             self.link.heartbeat(active=self.supervisor.state != State.FAILSAFE)
             self.next_heartbeat_ns = now_ns + int(1e9 / self.cfg.link.heartbeat_hz)
         self.last_output = out
+        if self.log is not None:
+            self._log_tick(now_ns, inp, out, sent)
         pose = self.telemetry.pose.value[0] if self.telemetry.pose else None
         self.samples.append(TickSample(now_s, self.supervisor.state.value, self.preset,
                                        MODE_NAMES.get(int(out.record.mode), "?") if out is not None else "-",
                                        pose, out.throttle if out is not None and sent else None, sent))
         self.stats.ticks += 1
+
+    def _log_tick(self, now_ns: int, inp, out, sent: bool) -> None:
+        log, t = self.log, self._unix(now_ns)
+        f = self.flavour
+        sv = self.supervisor
+        log.log("/supervisor", {"state": sv.state.value, "reason": sv.reason, "autopilot": f.name if f else "",
+                                "autopilot_mode": f.mode_name(self.autopilot_mode) if f else "",
+                                "armed": self.autopilot_armed, "preset": self.preset, "sending": sv.sending}, t)
+        st = self.stats
+        log.log("/loop/timing", {"period_error_us": st.period_error_us[-1] if st.period_error_us else None,
+                                 "step_us": st.step_us[-1] if (st.step_us and out is not None) else None,
+                                 "ticks": st.ticks, "overruns": st.overruns, "log_dropped": log.dropped}, t)
+        if inp is None:
+            return
+        log.log("/state/input", {"position_ned_m": list(inp.position_ned_m), "velocity_ned_mps": list(inp.velocity_ned_mps),
+                                 "accel_ned_mps2": list(inp.accel_ned_mps2), "attitude_q": list(inp.attitude_q),
+                                 "airspeed_mps": inp.airspeed_mps, "aoa_rad": inp.aoa_rad,
+                                 "aoa_valid": bool(inp.aoa_valid)}, t)
+        log.pose(inp.position_ned_m, inp.attitude_q, t)
+        if out is None:
+            return
+        r = out.record
+        mode = MODE_NAMES.get(int(r.mode), "?")
+        log.log("/control/step", {
+            "preset": self.preset, "mode": mode, "position_error_m": r.position_error_m, "speed_sp_mps": r.speed_sp_mps,
+            "accel_sp_mps2": r.accel_sp_mps2, "accel_filt_mps2": r.accel_filt_mps2, "v_mps2": r.v_mps2, "G": r.G,
+            "du": r.du, "du_full": r.du_full, "du_lo": r.du_lo, "du_hi": r.du_hi,
+            "thrust_pinned": bool(r.thrust_pinned), "aoa_limit_active": bool(r.aoa_limit_active),
+            "roll_filt_rad": r.roll_filt_rad, "pitch_filt_rad": r.pitch_filt_rad, "thrust_filt_mps2": r.thrust_filt_mps2,
+            "aoa_used_rad": r.aoa_used_rad, "airspeed_used_mps": r.airspeed_used_mps, "lift_mps2": r.lift_mps2,
+            "lift_slope_mps2": r.lift_slope_mps2, "drag_slope_mps2": r.drag_slope_mps2,
+            "wls_iterations": int(r.wls_iterations), "reference_ned_m": list(self.ref.position_ned_m)}, t)
+        if sent:
+            log.log("/control/setpoint", {"q": list(out.q), "roll_rad": out.roll_rad, "pitch_rad": out.pitch_rad,
+                                          "yaw_rad": out.yaw_rad, "throttle": out.throttle, "preset": self.preset,
+                                          "mode": mode}, t)
 
     def _mode_requests(self, now_s: float, was_sending: bool) -> None:
         sv, f = self.supervisor, self.flavour

@@ -79,6 +79,12 @@ class LoopConfig:
 
 
 @dataclass(frozen=True)
+class LogConfig:
+    enabled: bool = param(True, "write an MCAP flight log of everything received, computed and sent")
+    directory: str = param("logs", "where the logs go (relative: to the working directory)")
+
+
+@dataclass(frozen=True)
 class CompanionConfig:
     aircraft: str = param("eclipson_c", "aircraft file (configs/aircraft) with the controller's settings")
     preset: str = param("", "preset at start (default: the aircraft file's)")
@@ -90,6 +96,7 @@ class CompanionConfig:
     engage: EngageConfig = section(EngageConfig)
     switch: SwitchConfig = section(SwitchConfig)
     loop: LoopConfig = section(LoopConfig)
+    log: LogConfig = section(LogConfig)
 
     def check(self) -> list[tuple[str, str]]:
         b = self.safety.flight_box_ned_m

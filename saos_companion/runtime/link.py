@@ -62,6 +62,7 @@ class MavLink:
         self.mav = self.conn.mav
         self.stats = LinkStats()
         self.t0_ns = time.monotonic_ns()
+        self.on_send = None            # called with every message sent (the flight log)
 
     @property
     def fd(self) -> int | None:
@@ -104,16 +105,20 @@ class MavLink:
 
     # --- send -----------------------------------------------------------------------------
 
-    def _send(self, fn, *args) -> bool:
+    def _send(self, encode, *args) -> bool:
+        """Encode with ``encode`` (a pymavlink ``*_encode`` method) and send; never raises."""
         try:
-            fn(*args)
-            return True
+            msg = encode(*args)
+            self.mav.send(msg)
         except Exception:
             self.stats.send_errors += 1
             return False
+        if self.on_send is not None:
+            self.on_send(msg)
+        return True
 
     def heartbeat(self, active: bool = True) -> None:
-        self._send(self.mav.heartbeat_send, mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+        self._send(self.mav.heartbeat_encode, mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0,
                    mav.MAV_STATE_ACTIVE if active else mav.MAV_STATE_CRITICAL)
 
     def request_streams(self) -> None:
@@ -125,7 +130,7 @@ class MavLink:
 
     def command(self, command: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))
-        self._send(self.mav.command_long_send, self.cfg.autopilot_system, self.cfg.autopilot_component, command, 0,
+        self._send(self.mav.command_long_encode, self.cfg.autopilot_system, self.cfg.autopilot_component, command, 0,
                    *p)
 
     def set_mode(self, custom_mode: int, flavour_name: str) -> None:
@@ -136,7 +141,7 @@ class MavLink:
             self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode)
 
     def setpoint(self, q, throttle: float) -> bool:
-        ok = self._send(self.mav.set_attitude_target_send, self.boot_ms(), self.cfg.autopilot_system,
+        ok = self._send(self.mav.set_attitude_target_encode, self.boot_ms(), self.cfg.autopilot_system,
                         self.cfg.autopilot_component, SETPOINT_TYPE_MASK, [float(c) for c in q], 0.0, 0.0, 0.0,
                         float(throttle))
         if ok:
@@ -144,10 +149,10 @@ class MavLink:
         return ok
 
     def ack(self, msg, result: int) -> None:
-        self._send(self.mav.command_ack_send, msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        self._send(self.mav.command_ack_encode, msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
 
     def param_value(self, name: str, value: float, index: int, count: int) -> None:
-        self._send(self.mav.param_value_send, name.encode(), float(value), mav.MAV_PARAM_TYPE_REAL32, count, index)
+        self._send(self.mav.param_value_encode, name.encode(), float(value), mav.MAV_PARAM_TYPE_REAL32, count, index)
 
     def close(self) -> None:
         try:

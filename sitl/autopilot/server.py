@@ -33,6 +33,7 @@ from saos_companion.runtime.flavours import FLAVOURS, MAV_MODE_FLAG_CUSTOM_MODE_
 from .vehicle import SimVehicle
 
 MAX_CATCH_UP_STEPS = 10
+TRUTH_RATE_HZ = 50.0
 RC_CHANNELS = 18
 
 
@@ -56,7 +57,8 @@ class _Port:
 
 
 class SitlServer:
-    def __init__(self, cfg: SitlConfig, log: Callable[[str], None] | None = None):
+    def __init__(self, cfg: SitlConfig, log: Callable[[str], None] | None = None, truth_log=None):
+        """``truth_log``: a ``flightlog.FlightLog`` that receives the simulator's truth at 50 Hz."""
         self.cfg = cfg
         self.flavour = FLAVOURS[cfg.flavour]
         aircraft = load_aircraft_config(cfg.aircraft)
@@ -97,6 +99,8 @@ class SitlServer:
         self.stop_event = threading.Event()
         self.thread: threading.Thread | None = None
         self.last_setpoint = None
+        self.truth_log = truth_log
+        self.truth_every = max(int(round(cfg.plant_rate_hz / TRUTH_RATE_HZ)), 1)
 
     # --- set-up ---------------------------------------------------------------------------
 
@@ -409,6 +413,19 @@ class SitlServer:
 
     # --- running --------------------------------------------------------------------------
 
+    def _log_truth(self) -> None:
+        from saos_companion.control.backend import SCALAR
+        from saos_companion.control.frames import quat_from_zxy
+        v = self.vehicle
+        s, o = v.plant.state, v.outputs
+        f = lambda a: float(a[0])
+        pos = [f(s.x), f(s.y), f(s.z)]
+        self.truth_log.log("/truth/state", {
+            "position_ned_m": pos, "velocity_ned_mps": [f(s.vx), f(s.vy), f(s.vz)], "roll_rad": f(s.roll),
+            "pitch_rad": f(s.pitch), "yaw_rad": f(s.yaw), "thrust_n": f(s.thrust_n), "aoa_rad": f(o.aoa_rad),
+            "airspeed_mps": f(o.airspeed_mps), "mode": v.mode, "throttle": v.throttle})
+        self.truth_log.pose(pos, quat_from_zxy(f(s.roll), f(s.pitch), f(s.yaw), xp=SCALAR), topic="/truth/pose")
+
     def set_rc(self, channel: int, pwm: int) -> None:
         """The pilot moves a switch: RC channel ``channel`` (1-based) to ``pwm`` microseconds."""
         self.vehicle.rc_pwm[channel - 1] = int(pwm)
@@ -427,6 +444,8 @@ class SitlServer:
             for _ in range(min(max(behind, 1), MAX_CATCH_UP_STEPS)):
                 self.vehicle.step()
                 step += 1
+                if self.truth_log is not None and step % self.truth_every == 0:
+                    self._log_truth()
             if behind > MAX_CATCH_UP_STEPS:
                 step += behind - MAX_CATCH_UP_STEPS     # cannot keep up: let simulated time slip
             while events_seen < len(self.vehicle.events):

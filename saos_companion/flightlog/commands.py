@@ -1,0 +1,79 @@
+"""``saos log summary|plot|export|recover`` (called lazily by the CLI); they print."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from . import inspect
+from .reader import open_log
+
+
+def _truncation_note(log, out: Console) -> None:
+    if log.truncated:
+        out.print(f"{log.path}: truncated (no summary: the writer did not finish); read {len(log.messages)} "
+                  "messages up to the last complete chunk — `saos log recover` rewrites it as a complete file")
+
+
+def run_log_command(args, out: Console) -> int:
+    log = open_log(args.file)
+    path = Path(args.file)
+    if args.log_command == "summary":
+        _truncation_note(log, out)
+        print_summary(inspect.summarise(log), out)
+    elif args.log_command == "plot":
+        _truncation_note(log, out)
+        png = Path(args.out) if args.out else path.with_suffix(".png")
+        traj = png.with_name(png.stem + "_trajectory.png")
+        try:
+            inspect.plot(log, png, traj)
+        except ImportError:
+            out.print("matplotlib is not installed (pip install 'saos-companion[plots]')")
+            return 1
+        out.print(f"wrote {png} and {traj}")
+    elif args.log_command == "export":
+        _truncation_note(log, out)
+        folder = Path(args.out) if args.out else path.with_name(path.stem + "_csv")
+        files = inspect.export_csv(log, folder)
+        out.print(f"wrote {len(files)} CSV files to {folder}")
+    elif args.log_command == "recover":
+        target = Path(args.out) if args.out else path.with_name(path.stem + "_recovered.mcap")
+        n = inspect.recover(log, target)
+        state = "was truncated" if log.truncated else "was complete"
+        out.print(f"{path} {state}: wrote {n} messages, {len(log.metadata)} metadata records and "
+                  f"{len(log.attachments)} attachments to {target}")
+    return 0
+
+
+def _fmt(v, digits=1, scale=1.0, unit=""):
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v * scale:.{digits}f}{unit}"
+
+
+def print_summary(s: dict, out: Console) -> None:
+    flight = s["metadata"].get("flight", {})
+    out.print(f"duration {s['duration_s']:.1f} s, {s['messages']} messages"
+              + (f"; aircraft {flight.get('aircraft')}, connection {flight.get('connection')}" if flight else "")
+              + (f"; attachments: {', '.join(s['attachments'])}" if s["attachments"] else ""))
+    t = Table(title="channels")
+    for col in ("topic", "schema", "messages", "rate"):
+        t.add_column(col, justify="right" if col in ("messages", "rate") else "left")
+    for topic, schema, count, rate in s["channels"]:
+        t.add_row(topic, schema, str(count), _fmt(rate, 1, unit=" Hz"))
+    out.print(t)
+    for title, key in (("supervisor states", "states_s"), ("presets", "presets_s"), ("allocation modes", "modes_s")):
+        if s[key]:
+            out.print(f"{title}: " + ", ".join(f"{k} {v:.1f} s" for k, v in sorted(s[key].items())))
+    if s["intervals"]:
+        t = Table(title="engaged intervals per preset")
+        for col in ("preset", "from", "to", "position STD", "mean error", "mean throttle"):
+            t.add_column(col, justify="left" if col == "preset" else "right")
+        for iv in s["intervals"]:
+            t.add_row(iv.preset, f"{iv.start_s:.1f} s", f"{iv.end_s:.1f} s", _fmt(iv.position_std_m, 1, 100, " cm"),
+                      _fmt(iv.mean_error_m, 1, 100, " cm"), _fmt(iv.mean_throttle, 1, 100, " %"))
+        out.print(t)
+    out.print(f"failsafes: {len(s['failsafes'])}" + "".join(f"\n  {t:.2f} s {m}" for t, m in s["failsafes"]))
+    out.print(f"loop: overruns {s['overruns']}, period error p99 {_fmt(s['period_error_p99_us'], 0, unit=' us')}; "
+              f"log drops {s['log_dropped']}")

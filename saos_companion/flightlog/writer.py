@@ -1,0 +1,215 @@
+"""The flight log writer: one MCAP file per run, written by a background thread.
+
+The control loop only calls :meth:`FlightLog.log` (or its helpers), which puts a small tuple on a
+bounded queue and returns; a full queue drops the item and counts it (the count is logged). The
+writer thread encodes JSON (NaN becomes null), registers schemas and channels on first use, and
+every ``flush_s`` finishes the open chunk and fsyncs, so a crash or power loss costs at most about
+one second. ``close`` drains the queue and writes the summary (an indexed, complete file).
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import math
+import os
+import platform
+import queue
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from mcap.writer import CompressionType, Writer
+
+from .. import __version__
+from .schemas import SCHEMAS, mavlink_schema
+
+PROFILE = ""
+QUEUE_SIZE = 100_000
+FLUSH_S = 1.0
+LEVEL = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
+_ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, bytes):
+        return obj.decode("latin-1")
+    if hasattr(obj, "item"):          # numpy scalars
+        return _clean(obj.item())
+    return obj
+
+
+def encode(obj: Any) -> bytes:
+    """Compact JSON; NaN and infinities become null (JSON has no NaN)."""
+    try:
+        return _ENCODER.encode(obj).encode()
+    except (ValueError, TypeError):
+        return _ENCODER.encode(_clean(obj)).encode()
+
+
+def stamp(t_ns: int) -> dict:
+    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
+
+
+def log_file_name(directory: Path, aircraft: str, kind: str = "flight") -> Path:
+    now = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    path = Path(directory) / f"saos-{kind}-{aircraft}-{now}.mcap"
+    n = 1
+    while path.exists():
+        n += 1
+        path = Path(directory) / f"saos-{kind}-{aircraft}-{now}-{n}.mcap"
+    return path
+
+
+class FlightLog:
+    """``log(topic, payload, t_ns)`` from any thread; payload a dict, or a pymavlink message (raw topics)."""
+
+    def __init__(self, path: str | Path, metadata: dict[str, dict[str, str]] | None = None,
+                 attachments: dict[str, tuple[str, bytes]] | None = None, device: str = "saos",
+                 queue_size: int = QUEUE_SIZE, flush_s: float = FLUSH_S, clock: Callable[[], int] = time.time_ns):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.clock = clock
+        self.file = open(self.path, "wb")
+        self.writer = Writer(self.file, compression=CompressionType.ZSTD)
+        self.writer.start(PROFILE, f"saos-companion/{__version__}")
+        now = clock()
+        self.writer.add_metadata("foxglove", {"deviceName": device})
+        self.writer.add_metadata("build", {"saos_version": __version__, "python": platform.python_version(),
+                                           "platform": platform.platform()})
+        for name, data in (metadata or {}).items():
+            self.writer.add_metadata(name, {k: str(v) for k, v in data.items()})
+        for name, (media_type, data) in (attachments or {}).items():
+            self.writer.add_attachment(now, now, name, media_type, data)
+        self._sync()                           # header, metadata and attachments on disk first
+        self.queue: queue.Queue = queue.Queue(maxsize=queue_size)
+        self.flush_s = flush_s
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        self.sequence: dict[int, int] = {}
+        self.dropped = 0
+        self.written = 0
+        self.reported_drops = 0
+        self.error: str | None = None
+        self.closed = False
+        self.thread = threading.Thread(target=self._run, name="saos-log", daemon=True)
+        self.thread.start()
+
+    # --- producer side (the control loop) ---------------------------------------------------
+
+    def log(self, topic: str, payload: Any, t_ns: int | None = None) -> None:
+        if self.closed:
+            return
+        try:
+            self.queue.put_nowait((topic, self.clock() if t_ns is None else t_ns, payload))
+        except queue.Full:
+            self.dropped += 1
+
+    def event(self, message: str, level: str = "info", name: str = "saos", t_ns: int | None = None) -> None:
+        t = self.clock() if t_ns is None else t_ns
+        self.log("/log", {"timestamp": stamp(t), "level": LEVEL.get(level, 2), "message": message, "name": name,
+                          "file": "", "line": 0}, t)
+
+    def pose(self, position, q_wxyz, t_ns: int | None = None, topic: str = "/pose", child: str = "aircraft") -> None:
+        t = self.clock() if t_ns is None else t_ns
+        w, x, y, z = q_wxyz
+        pos = {"x": position[0], "y": position[1], "z": position[2]}
+        rot = {"x": x, "y": y, "z": z, "w": w}
+        self.log(topic, {"timestamp": stamp(t), "frame_id": "ned", "pose": {"position": pos, "orientation": rot}}, t)
+        self.log("/tf" if topic == "/pose" else topic + "/tf",
+                 {"transforms": [{"timestamp": stamp(t), "parent_frame_id": "ned", "child_frame_id": child,
+                                  "translation": pos, "rotation": rot}]}, t)
+
+    # --- writer thread ----------------------------------------------------------------------
+
+    def _schema_for(self, topic: str, payload: Any) -> tuple[str, dict]:
+        if topic.startswith("/mavlink/"):
+            return f"saos.mavlink.{payload.get_type()}", mavlink_schema(payload)
+        name = {"/pose": "foxglove.PoseInFrame", "/truth/pose": "foxglove.PoseInFrame", "/tf": "foxglove.FrameTransforms",
+                "/truth/pose/tf": "foxglove.FrameTransforms", "/log": "foxglove.Log",
+                "/state/input": "saos.ControllerInput", "/control/step": "saos.StepRecord",
+                "/control/setpoint": "saos.Setpoint", "/supervisor": "saos.Supervisor",
+                "/loop/timing": "saos.LoopTiming", "/truth/state": "saos.PlantState"}.get(topic)
+        if name is None:
+            return "saos.Any", {"title": "saos.Any", "type": "object"}
+        return name, SCHEMAS[name]
+
+    def _channel(self, topic: str, payload: Any) -> int:
+        cid = self.channels.get(topic)
+        if cid is None:
+            name, schema = self._schema_for(topic, payload)
+            sid = self.schemas.get(name)
+            if sid is None:
+                sid = self.writer.register_schema(name, "jsonschema", encode(schema))
+                self.schemas[name] = sid
+            cid = self.writer.register_channel(topic, "json", sid)
+            self.channels[topic] = cid
+        return cid
+
+    def _write(self, topic: str, t_ns: int, payload: Any) -> None:
+        data = payload.to_dict() if topic.startswith("/mavlink/") else payload
+        cid = self._channel(topic, payload)
+        seq = self.sequence.get(cid, 0) + 1
+        self.sequence[cid] = seq
+        self.writer.add_message(cid, t_ns, encode(data), t_ns, seq & 0xFFFFFFFF)
+        self.written += 1
+
+    def _sync(self) -> None:
+        self.writer.flush()
+        self.file.flush()
+        os.fsync(self.file.fileno())
+
+    def _run(self) -> None:
+        next_flush = time.monotonic() + self.flush_s
+        while True:
+            try:
+                item = self.queue.get(timeout=max(next_flush - time.monotonic(), 0.0))
+            except queue.Empty:
+                item = None
+            try:
+                if item is not None:
+                    if item[0] is None:          # close sentinel
+                        break
+                    self._write(*item)
+                if time.monotonic() >= next_flush:
+                    if self.dropped > self.reported_drops:
+                        n = self.dropped - self.reported_drops
+                        self.reported_drops = self.dropped
+                        self._write("/log", self.clock(), {"timestamp": stamp(self.clock()), "level": 3,
+                                                           "message": f"log queue full: {n} messages dropped",
+                                                           "name": "saos-log", "file": "", "line": 0})
+                    self._sync()
+                    next_flush = time.monotonic() + self.flush_s
+            except Exception as exc:     # a disk error must not take the flight down: stop logging, say so
+                self.error = f"{type(exc).__name__}: {exc}"
+                self.closed = True
+                return
+
+    def close(self) -> None:
+        """Drain, write the summary, close the file (idempotent)."""
+        if self.thread.is_alive():
+            self.closed = True
+            self.queue.put((None, 0, None))
+            self.thread.join(timeout=30)
+        if not self.file.closed:
+            try:
+                self.writer.finish()
+            finally:
+                self.file.close()
+
+
+def config_attachment(path: Path) -> tuple[str, bytes]:
+    data = Path(path).read_bytes()
+    return "application/yaml", data
+
+
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
