@@ -1,10 +1,15 @@
 """The flight log writer: one MCAP file per run, written by a background thread.
 
-The control loop only calls :meth:`FlightLog.log` (or its helpers), which puts a small tuple on a
-bounded queue and returns; a full queue drops the item and counts it (the count is logged). The
-writer thread encodes JSON (NaN becomes null), registers schemas and channels on first use, and
-every ``flush_s`` finishes the open chunk and fsyncs, so a crash or power loss costs at most about
-one second. ``close`` drains the queue and writes the summary (an indexed, complete file).
+The control loop only calls :meth:`FlightLog.log` (or its helpers), which appends a small tuple to a
+bounded queue (a deque: no lock round trip) and returns; a full queue drops the item and counts it
+(the count is logged). The writer thread encodes JSON (NaN becomes null), registers schemas and
+channels on first use, and every ``flush_s`` finishes the open chunk and fsyncs, so a crash or power
+loss costs at most about one second. ``close`` drains the queue and writes the summary (an indexed,
+complete file).
+
+The writer shares the interpreter lock with the control loop. A loop that logs calls ``pause()`` when
+its tick starts and ``resume(until_ns)`` when it ends: the writer works only in that window, which ends
+before the next deadline, so it never holds the lock when the loop wakes up.
 """
 
 from __future__ import annotations
@@ -15,9 +20,9 @@ import json
 import math
 import os
 import platform
-import queue
 import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any, Callable
 
@@ -90,7 +95,8 @@ class FlightLog:
         for name, (media_type, data) in (attachments or {}).items():
             self.writer.add_attachment(now, now, name, media_type, data)
         self._sync()                           # header, metadata and attachments on disk first
-        self.queue: queue.Queue = queue.Queue(maxsize=queue_size)
+        self.queue: deque = deque()
+        self.queue_size = queue_size
         self.flush_s = flush_s
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
@@ -100,18 +106,43 @@ class FlightLog:
         self.reported_drops = 0
         self.error: str | None = None
         self.closed = False
+        self.gate = threading.Event()        # cleared while the control loop computes a tick
+        self.gate.set()
+        self.allow_until_ns: float = math.inf   # the writer's window ends here (the loop's next deadline)
+        self.wake = threading.Event()
         self.thread = threading.Thread(target=self._run, name="saos-log", daemon=True)
         self.thread.start()
 
     # --- producer side (the control loop) ---------------------------------------------------
 
     def log(self, topic: str, payload: Any, t_ns: int | None = None) -> None:
+        """One message; ``payload`` a dict, a pymavlink message, or a callable returning the dict (called
+        on the writer thread, so the control loop does not pay for building it)."""
         if self.closed:
             return
-        try:
-            self.queue.put_nowait((topic, self.clock() if t_ns is None else t_ns, payload))
-        except queue.Full:
+        if len(self.queue) >= self.queue_size:
             self.dropped += 1
+            return
+        self.queue.append((topic, self.clock() if t_ns is None else t_ns, payload))
+
+    def pause(self) -> None:
+        """The control loop starts a tick: the writer waits (it shares the interpreter lock with the loop)."""
+        self.gate.clear()
+
+    def resume(self, until_ns: float = math.inf) -> None:
+        """The tick is done; the writer may work until ``until_ns`` (monotonic), shortly before the next one."""
+        self.allow_until_ns = until_ns
+        self.gate.set()
+        self.wake.set()
+
+    def log_many(self, items: list[tuple[str, int, Any]]) -> None:
+        """Several (topic, t_ns, payload) in one queue entry: one lock round trip per control tick."""
+        if self.closed or not items:
+            return
+        if len(self.queue) >= self.queue_size:
+            self.dropped += len(items)
+            return
+        self.queue.append(("*", 0, items))
 
     def event(self, message: str, level: str = "info", name: str = "saos", t_ns: int | None = None) -> None:
         t = self.clock() if t_ns is None else t_ns
@@ -155,6 +186,13 @@ class FlightLog:
         return cid
 
     def _write(self, topic: str, t_ns: int, payload: Any) -> None:
+        if topic == "*":
+            for item in payload:
+                self._wait_for_window()          # a control tick may have started meanwhile
+                self._write(*item)
+            return
+        if callable(payload):
+            payload = payload()
         data = payload.to_dict() if topic.startswith("/mavlink/") else payload
         cid = self._channel(topic, payload)
         seq = self.sequence.get(cid, 0) + 1
@@ -167,25 +205,47 @@ class FlightLog:
         self.file.flush()
         os.fsync(self.file.fileno())
 
+    def _report_drops(self) -> None:
+        if self.dropped > self.reported_drops:
+            n = self.dropped - self.reported_drops
+            self.reported_drops = self.dropped
+            t = self.clock()
+            self._write("/log", t, {"timestamp": stamp(t), "level": 3, "message": f"log queue full: {n} messages "
+                                    "dropped", "name": "saos-log", "file": "", "line": 0})
+
+    def _wait_for_window(self) -> None:
+        while not self.closed:
+            if not self.gate.wait(0.05):
+                continue
+            if time.monotonic_ns() < self.allow_until_ns:
+                return
+            self.gate.clear()                    # the window is over: wait for the loop's next resume()
+            if time.monotonic_ns() >= self.allow_until_ns:
+                self.gate.wait(0.05)
+                if time.monotonic_ns() < self.allow_until_ns or self.allow_until_ns == math.inf:
+                    return
+
     def _run(self) -> None:
         next_flush = time.monotonic() + self.flush_s
+        closing = False
         while True:
             try:
-                item = self.queue.get(timeout=max(next_flush - time.monotonic(), 0.0))
-            except queue.Empty:
-                item = None
-            try:
-                if item is not None:
+                if self.queue:
+                    item = self.queue.popleft()
                     if item[0] is None:          # close sentinel
-                        break
-                    self._write(*item)
+                        closing = True
+                    else:
+                        if not self.closed:
+                            self._wait_for_window()
+                        self._write(*item)
+                elif closing:
+                    self._report_drops()
+                    return
+                else:                            # nothing queued: sleep until the loop's next window
+                    self.wake.wait(0.05)
+                    self.wake.clear()
                 if time.monotonic() >= next_flush:
-                    if self.dropped > self.reported_drops:
-                        n = self.dropped - self.reported_drops
-                        self.reported_drops = self.dropped
-                        self._write("/log", self.clock(), {"timestamp": stamp(self.clock()), "level": 3,
-                                                           "message": f"log queue full: {n} messages dropped",
-                                                           "name": "saos-log", "file": "", "line": 0})
+                    self._report_drops()
                     self._sync()
                     next_flush = time.monotonic() + self.flush_s
             except Exception as exc:     # a disk error must not take the flight down: stop logging, say so
@@ -195,10 +255,12 @@ class FlightLog:
 
     def close(self) -> None:
         """Drain, write the summary, close the file (idempotent)."""
+        self.allow_until_ns = math.inf
+        self.gate.set()
         if self.thread.is_alive():
+            self.queue.append((None, 0, None))
             self.closed = True
-            self.queue.put((None, 0, None))
-            self.thread.join(timeout=30)
+            self.thread.join(timeout=60)
         if not self.file.closed:
             try:
                 self.writer.finish()

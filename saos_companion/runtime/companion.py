@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import select
+import sys
 import threading
 import time
 from collections import deque
@@ -27,16 +28,21 @@ from ..config import load_aircraft_config
 from ..control.indi import MODE_NAMES, Reference, SaosController
 from ..control.presets import PAPER_PRESETS, PRESETS
 from .config import CompanionConfig
+from ..flightlog.writer import stamp
 from .flavours import flavour_of_autopilot
 from .link import MavLink, mav
 from .supervisor import Situation, State, Supervisor
 from .telemetry import TelemetryStore
 
 HEARTBEAT_TIMEOUT_S = 3.0
+MODE_REQUEST_RETRY_S = 1.0
+STREAM_REQUESTS = 3
 SPIN_NS = 300_000          # busy-wait the last 0.3 ms before a deadline (sleep is coarser than that)
 HISTORY = 360_000          # samples kept for the summary (one hour at 100 Hz)
 USER_CMD_PRESET = mav.MAV_CMD_USER_1
 USER_CMD_REFERENCE = mav.MAV_CMD_USER_2
+LOGGING_SWITCH_INTERVAL_S = 0.001
+WRITER_MARGIN_NS = 400_000   # the log writer stops this long before the next tick
 PARAMS = ("SAOS_PRESET", "SAOS_REF_X", "SAOS_REF_Y", "SAOS_REF_Z")
 
 
@@ -66,6 +72,8 @@ class LoopStats:
     latency_us: deque = field(default_factory=lambda: deque(maxlen=200_000))
     step_us: deque = field(default_factory=lambda: deque(maxlen=200_000))
     sent_ns: deque = field(default_factory=lambda: deque(maxlen=200_000))
+    tick_us: deque = field(default_factory=lambda: deque(maxlen=200_000))   # the whole tick's duration
+    log_us: deque = field(default_factory=lambda: deque(maxlen=200_000))    # of which: queueing log entries
 
 
 class Companion:
@@ -98,12 +106,17 @@ class Companion:
         self.rc_reference_band: str | None = None
         self.last_output = None
         self.output_ok = True
-        self.streams_requested = False
+        self.streams_requested = 0
+        self.streams_requested_s = -math.inf
+        self.mode_requested_s = -math.inf
         self.stop_event = threading.Event()
         self.log = log                                  # a flightlog.FlightLog, or None
         self.unix_offset_ns = time.time_ns() - time.monotonic_ns()
+        self._log_items: list = []        # this tick's log entries, queued once per tick
+        self._log_ns = 0
         if log is not None:
-            self.link.on_send = lambda msg: log.log(f"/mavlink/out/{msg.get_type()}", msg, self._unix())
+            self.link.on_send = lambda msg: self._log_items.append(("/mavlink/out/" + msg._type,
+                                                                    time.monotonic_ns() + self.unix_offset_ns, msg))
 
     # --- events and in-flight changes -----------------------------------------------------
 
@@ -120,7 +133,7 @@ class Companion:
             self.on_event(e)
         if self.log is not None:
             level = "warning" if "FAILSAFE" in text or "refused" in text else "info"
-            self.log.event(text, level, name=source)
+            self.log.event(text, level, name=source, t_ns=self._unix())
 
     def set_preset(self, name: str, source: str) -> bool:
         name = name.upper()
@@ -150,10 +163,18 @@ class Companion:
 
     # --- incoming -------------------------------------------------------------------------
 
+    def _drain(self) -> None:
+        received = self.link.drain()
+        if self.log is not None and received:
+            t0 = time.perf_counter_ns()
+            off = self.unix_offset_ns
+            self.log.log_many([("/mavlink/in/" + rx.msg._type, rx.t_ns + off, rx.msg) for rx in received])
+            self._log_ns += time.perf_counter_ns() - t0
+        for rx in received:
+            self._handle(rx)
+
     def _handle(self, rx) -> None:
         m, kind = rx.msg, rx.msg.get_type()
-        if self.log is not None:
-            self.log.log(f"/mavlink/in/{kind}", m, self._unix(rx.t_ns))
         if rx.from_autopilot:
             if kind == "HEARTBEAT":
                 self._on_heartbeat(m, rx.t_ns)
@@ -257,14 +278,25 @@ class Companion:
         return self.flavour is not None and self.autopilot_mode == self.flavour.modes[self.flavour.accepting_mode]
 
     def tick(self, now_ns: int | None = None) -> None:
-        for rx in self.link.drain():
-            self._handle(rx)
+        if self.log is not None:
+            self.log.pause()
+        started = time.monotonic_ns()
+        try:
+            self._tick(now_ns)
+        finally:
+            if self.log is not None:   # the writer may work until shortly before the next tick
+                self.log.resume(started + self.period_ns - WRITER_MARGIN_NS)
+
+    def _tick(self, now_ns: int | None) -> None:
+        self._drain()
         now_ns = time.monotonic_ns() if now_ns is None else now_ns
         now_s = self.now_s(now_ns)
         alive = self.heartbeat_ns is not None and now_ns - self.heartbeat_ns < HEARTBEAT_TIMEOUT_S * 1e9
-        if alive and not self.streams_requested and self.cfg.link.request_streams:
-            self.link.request_streams()
-            self.streams_requested = True
+        if alive and self.cfg.link.request_streams and self.streams_requested < STREAM_REQUESTS and \
+                now_s - self.streams_requested_s >= 1.0:
+            self.link.request_streams()          # a few times: commands can be lost on the link
+            self.streams_requested += 1
+            self.streams_requested_s = now_s
         inp = self.telemetry.controller_input(now_ns)
         problems = self.telemetry.problems(now_ns)
         was_sending = self.supervisor.sending
@@ -304,7 +336,10 @@ class Companion:
             self.next_heartbeat_ns = now_ns + int(1e9 / self.cfg.link.heartbeat_hz)
         self.last_output = out
         if self.log is not None:
+            t0 = time.perf_counter_ns()
             self._log_tick(now_ns, inp, out, sent)
+            self.stats.log_us.append((self._log_ns + time.perf_counter_ns() - t0) / 1e3)
+            self._log_ns = 0
         pose = self.telemetry.pose.value[0] if self.telemetry.pose else None
         self.samples.append(TickSample(now_s, self.supervisor.state.value, self.preset,
                                        MODE_NAMES.get(int(out.record.mode), "?") if out is not None else "-",
@@ -312,49 +347,37 @@ class Companion:
         self.stats.ticks += 1
 
     def _log_tick(self, now_ns: int, inp, out, sent: bool) -> None:
-        log, t = self.log, self._unix(now_ns)
-        f = self.flavour
-        sv = self.supervisor
-        log.log("/supervisor", {"state": sv.state.value, "reason": sv.reason, "autopilot": f.name if f else "",
-                                "autopilot_mode": f.mode_name(self.autopilot_mode) if f else "",
-                                "armed": self.autopilot_armed, "preset": self.preset, "sending": sv.sending}, t)
-        st = self.stats
-        log.log("/loop/timing", {"period_error_us": st.period_error_us[-1] if st.period_error_us else None,
-                                 "step_us": st.step_us[-1] if (st.step_us and out is not None) else None,
-                                 "ticks": st.ticks, "overruns": st.overruns, "log_dropped": log.dropped}, t)
-        if inp is None:
-            return
-        log.log("/state/input", {"position_ned_m": list(inp.position_ned_m), "velocity_ned_mps": list(inp.velocity_ned_mps),
-                                 "accel_ned_mps2": list(inp.accel_ned_mps2), "attitude_q": list(inp.attitude_q),
-                                 "airspeed_mps": inp.airspeed_mps, "aoa_rad": inp.aoa_rad,
-                                 "aoa_valid": bool(inp.aoa_valid)}, t)
-        log.pose(inp.position_ned_m, inp.attitude_q, t)
-        if out is None:
-            return
-        r = out.record
-        mode = MODE_NAMES.get(int(r.mode), "?")
-        log.log("/control/step", {
-            "preset": self.preset, "mode": mode, "position_error_m": r.position_error_m, "speed_sp_mps": r.speed_sp_mps,
-            "accel_sp_mps2": r.accel_sp_mps2, "accel_filt_mps2": r.accel_filt_mps2, "v_mps2": r.v_mps2, "G": r.G,
-            "du": r.du, "du_full": r.du_full, "du_lo": r.du_lo, "du_hi": r.du_hi,
-            "thrust_pinned": bool(r.thrust_pinned), "aoa_limit_active": bool(r.aoa_limit_active),
-            "roll_filt_rad": r.roll_filt_rad, "pitch_filt_rad": r.pitch_filt_rad, "thrust_filt_mps2": r.thrust_filt_mps2,
-            "aoa_used_rad": r.aoa_used_rad, "airspeed_used_mps": r.airspeed_used_mps, "lift_mps2": r.lift_mps2,
-            "lift_slope_mps2": r.lift_slope_mps2, "drag_slope_mps2": r.drag_slope_mps2,
-            "wls_iterations": int(r.wls_iterations), "reference_ned_m": list(self.ref.position_ned_m)}, t)
-        if sent:
-            log.log("/control/setpoint", {"q": list(out.q), "roll_rad": out.roll_rad, "pitch_rad": out.pitch_rad,
-                                          "yaw_rad": out.yaw_rad, "throttle": out.throttle, "preset": self.preset,
-                                          "mode": mode}, t)
+        """Queue this tick's messages as one entry; the dicts are built on the writer thread."""
+        t = now_ns + self.unix_offset_ns
+        items = self._log_items
+        f, sv, st = self.flavour, self.supervisor, self.stats
+        sup = (sv.state.value, sv.reason, f, self.autopilot_mode, self.autopilot_armed, self.preset, sv.sending)
+        tim = (st.period_error_us[-1] if st.period_error_us else None,
+               st.step_us[-1] if (st.step_us and out is not None) else None, st.ticks, st.overruns, self.log.dropped)
+        items.append(("/supervisor", t, lambda: _supervisor_dict(*sup)))
+        items.append(("/loop/timing", t, lambda: dict(zip(TIMING_KEYS, tim))))
+        if inp is not None:
+            items.append(("/state/input", t, lambda: _input_dict(inp)))
+            items.append(("/pose", t, lambda: _pose_dict(inp, t)))
+            items.append(("/tf", t, lambda: _tf_dict(inp, t)))
+        if out is not None:
+            preset, ref = self.preset, list(self.ref.position_ned_m)
+            items.append(("/control/step", t, lambda: _step_dict(out.record, preset, ref)))
+            if sent:
+                items.append(("/control/setpoint", t, lambda: _setpoint_dict(out, preset)))
+        self.log.log_many(items)
+        self._log_items = []
 
     def _mode_requests(self, now_s: float, was_sending: bool) -> None:
         sv, f = self.supervisor, self.flavour
         if f is None:
             return
-        if sv.state == State.ENGAGING and sv.wants_mode_request(now_s) and not self.mode_requested:
-            self.link.set_mode(f.modes[f.accepting_mode], f.name)
-            self.mode_requested = True
-            self.event("companion", f"requested {f.accepting_mode}")
+        if sv.state == State.ENGAGING and sv.wants_mode_request(now_s) and (
+                not self.mode_requested or now_s - self.mode_requested_s >= MODE_REQUEST_RETRY_S):
+            self.link.set_mode(f.modes[f.accepting_mode], f.name)   # repeated: a lossy link may drop it
+            if not self.mode_requested:
+                self.event("companion", f"requested {f.accepting_mode}")
+            self.mode_requested, self.mode_requested_s = True, now_s
         if sv.state != State.ENGAGING:
             self.mode_requested = False
         if sv.state == State.FAILSAFE and was_sending:
@@ -378,8 +401,7 @@ class Companion:
                 if fd is not None:
                     readable, _, _ = select.select([fd], [], [], timeout)
                     if readable:
-                        for rx in self.link.drain():
-                            self._handle(rx)
+                        self._drain()
                 else:
                     time.sleep(timeout)
             # spin the last fraction of a millisecond
@@ -398,10 +420,13 @@ class Companion:
                 readable, _, _ = select.select([fd], [], [], remaining / 1e9)
             else:
                 time.sleep(min(remaining / 1e9, 0.0005))
-            for rx in self.link.drain():
-                self._handle(rx)
+            self._drain()
 
     def run(self, duration_s: float | None = None, on_tick: Callable[["Companion"], None] | None = None) -> None:
+        if self.log is not None:
+            # should the log writer still hold the interpreter lock when the loop wakes up, a short switch
+            # interval (default 5 ms) makes it hand over within a millisecond
+            sys.setswitchinterval(LOGGING_SWITCH_INTERVAL_S)
         if self.cfg.loop.trigger == "telemetry":
             return self._run_on_telemetry(duration_s, on_tick)
         start = time.monotonic_ns()
@@ -414,6 +439,7 @@ class Companion:
             t = time.monotonic_ns()
             self.stats.period_error_us.append((t - deadline) / 1e3)
             self.tick(t)
+            self.stats.tick_us.append((time.monotonic_ns() - t) / 1e3)
             if on_tick is not None:
                 on_tick(self)
             k += 1
@@ -444,3 +470,48 @@ class Companion:
 
     def close(self) -> None:
         self.link.close()
+
+
+def _input_dict(inp) -> dict:
+    return {"position_ned_m": list(inp.position_ned_m), "velocity_ned_mps": list(inp.velocity_ned_mps),
+            "accel_ned_mps2": list(inp.accel_ned_mps2), "attitude_q": list(inp.attitude_q),
+            "airspeed_mps": inp.airspeed_mps, "aoa_rad": inp.aoa_rad, "aoa_valid": bool(inp.aoa_valid)}
+
+
+TIMING_KEYS = ("period_error_us", "step_us", "ticks", "overruns", "log_dropped")
+
+
+def _supervisor_dict(state, reason, f, mode, armed, preset, sending) -> dict:
+    return {"state": state, "reason": reason, "autopilot": f.name if f else "",
+            "autopilot_mode": f.mode_name(mode) if f else "", "armed": armed, "preset": preset, "sending": sending}
+
+
+def _pose_dict(inp, t: int) -> dict:
+    w, x, y, z = inp.attitude_q
+    p = inp.position_ned_m
+    return {"timestamp": stamp(t), "frame_id": "ned", "pose": {"position": {"x": p[0], "y": p[1], "z": p[2]},
+                                                               "orientation": {"x": x, "y": y, "z": z, "w": w}}}
+
+
+def _tf_dict(inp, t: int) -> dict:
+    w, x, y, z = inp.attitude_q
+    p = inp.position_ned_m
+    return {"transforms": [{"timestamp": stamp(t), "parent_frame_id": "ned", "child_frame_id": "aircraft",
+                            "translation": {"x": p[0], "y": p[1], "z": p[2]}, "rotation": {"x": x, "y": y, "z": z,
+                                                                                           "w": w}}]}
+
+
+def _step_dict(r, preset: str, ref: list) -> dict:
+    return {"preset": preset, "mode": MODE_NAMES.get(int(r.mode), "?"), "position_error_m": r.position_error_m,
+            "speed_sp_mps": r.speed_sp_mps, "accel_sp_mps2": r.accel_sp_mps2, "accel_filt_mps2": r.accel_filt_mps2,
+            "v_mps2": r.v_mps2, "G": r.G, "du": r.du, "du_full": r.du_full, "du_lo": r.du_lo, "du_hi": r.du_hi,
+            "thrust_pinned": bool(r.thrust_pinned), "aoa_limit_active": bool(r.aoa_limit_active),
+            "roll_filt_rad": r.roll_filt_rad, "pitch_filt_rad": r.pitch_filt_rad, "thrust_filt_mps2": r.thrust_filt_mps2,
+            "aoa_used_rad": r.aoa_used_rad, "airspeed_used_mps": r.airspeed_used_mps, "lift_mps2": r.lift_mps2,
+            "lift_slope_mps2": r.lift_slope_mps2, "drag_slope_mps2": r.drag_slope_mps2,
+            "wls_iterations": int(r.wls_iterations), "reference_ned_m": ref}
+
+
+def _setpoint_dict(out, preset: str) -> dict:
+    return {"q": list(out.q), "roll_rad": out.roll_rad, "pitch_rad": out.pitch_rad, "yaw_rad": out.yaw_rad,
+            "throttle": out.throttle, "preset": preset, "mode": MODE_NAMES.get(int(out.record.mode), "?")}
