@@ -34,6 +34,7 @@ from .schemas import SCHEMAS, mavlink_schema
 PROFILE = ""
 QUEUE_SIZE = 100_000
 FLUSH_S = 1.0
+CHUNK_BYTES = 64 * 1024     # small chunks: compressing one is short, so the writer leaves its window in time
 LEVEL = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 _ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
@@ -84,7 +85,7 @@ class FlightLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.clock = clock
         self.file = open(self.path, "wb")
-        self.writer = Writer(self.file, compression=CompressionType.ZSTD)
+        self.writer = Writer(self.file, compression=CompressionType.ZSTD, chunk_size=CHUNK_BYTES)
         self.writer.start(PROFILE, f"saos-companion/{__version__}")
         now = clock()
         self.writer.add_metadata("foxglove", {"deviceName": device})
