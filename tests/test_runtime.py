@@ -35,6 +35,8 @@ class Flight:
         self.sitl = SitlServer(load_sitl_config("default", s_over)).start()
         c_over = {"link.connection": f"udpout:127.0.0.1:{self.port}", "engage.mode": "request", **(companion or {})}
         self.comp = Companion(load_companion_config("default", c_over))
+        import threading as _t
+        self.threads_at_start = [t.name for t in _t.enumerate()]
         self.comp.request_engage()
         self.thread = threading.Thread(target=self.comp.run, daemon=True)
         self.thread.start()
@@ -59,6 +61,7 @@ class Flight:
         self.stop_companion()
         self.comp.close()
         self.sitl.stop()
+        assert not self.sitl.thread.is_alive() and not self.thread.is_alive()
 
 
 @pytest.fixture
@@ -108,9 +111,10 @@ def test_when_setpoints_stop_the_autopilot_failsafe_takes_over(flights, flavour,
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_holds_with_packet_loss_and_jitter(flights, flavour):
     f = flights(flavour, sitl={"faults.loss_pct": 20.0, "faults.jitter_ms": 30.0})
-    assert f.wait_for(lambda: engaged(f), 8.0), f.comp.events
+    assert f.wait_for(lambda: engaged(f), 8.0), (f.sitl.flavour.name, f.port, f.comp.flavour and f.comp.flavour.name,
+                                                 f.sitl.vehicle.mode, [e.text for e in f.comp.events], f.threads_at_start)
     time.sleep(8.0)
-    assert engaged(f), f.comp.events
+    assert engaged(f), [f"{e.t_s:.2f} {e.text}" for e in f.comp.events]
     assert f.error_m() < 0.15
     assert not [e for e in f.comp.events if "FAILSAFE" in e.text]
     assert f.sitl.ports[0].stats.dropped_out > 100

@@ -34,7 +34,8 @@ from .link import MavLink, mav
 from .supervisor import Situation, State, Supervisor
 from .telemetry import TelemetryStore
 
-HEARTBEAT_TIMEOUT_S = 3.0
+HEARTBEAT_TIMEOUT_S = 5.5      # five missed 1 Hz heartbeats (MAVLink's usual link-loss rule)
+SILENCE_TIMEOUT_S = 1.0        # ... or nothing at all from the autopilot for this long
 MODE_REQUEST_RETRY_S = 1.0
 STREAM_REQUESTS = 3
 SPIN_NS = 300_000          # busy-wait the last 0.3 ms before a deadline (sleep is coarser than that)
@@ -99,6 +100,7 @@ class Companion:
         self.autopilot_mode = 0
         self.autopilot_armed = False
         self.heartbeat_ns: int | None = None
+        self.autopilot_seen_ns = 0
         self.engage_requested = False
         self.mode_requested = False
         self.next_heartbeat_ns = 0
@@ -176,6 +178,7 @@ class Companion:
     def _handle(self, rx) -> None:
         m, kind = rx.msg, rx.msg.get_type()
         if rx.from_autopilot:
+            self.autopilot_seen_ns = rx.t_ns
             if kind == "HEARTBEAT":
                 self._on_heartbeat(m, rx.t_ns)
             elif kind == "RC_CHANNELS":
@@ -291,7 +294,8 @@ class Companion:
         self._drain()
         now_ns = time.monotonic_ns() if now_ns is None else now_ns
         now_s = self.now_s(now_ns)
-        alive = self.heartbeat_ns is not None and now_ns - self.heartbeat_ns < HEARTBEAT_TIMEOUT_S * 1e9
+        alive = (self.heartbeat_ns is not None and now_ns - self.heartbeat_ns < HEARTBEAT_TIMEOUT_S * 1e9
+                 and now_ns - self.autopilot_seen_ns < SILENCE_TIMEOUT_S * 1e9)
         if alive and self.cfg.link.request_streams and self.streams_requested < STREAM_REQUESTS and \
                 now_s - self.streams_requested_s >= 1.0:
             self.link.request_streams()          # a few times: commands can be lost on the link

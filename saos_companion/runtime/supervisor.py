@@ -11,7 +11,7 @@
     ENGAGED  -> READY      the autopilot left the accepting mode (the pilot or its own failsafe took over)
     FAILSAFE -> READY      once the autopilot is out of the accepting mode (or, with reengage, inputs are
                            good again: -> ENGAGED)
-    any      -> WAITING    the autopilot's heartbeat is lost
+    any      -> WAITING    the autopilot is lost (five heartbeats missed, or 1 s of silence)
 
 Setpoints are sent only in ENGAGING and ENGAGED. Every transition is returned as an event.
 """
