@@ -15,7 +15,7 @@ SAOS = [sys.executable, "-m", "saos_companion.cli"]
 
 
 def test_demo_flies_base_then_saos_and_reports(tmp_path):
-    done = subprocess.run(SAOS + ["demo", "--duration", "16"], capture_output=True, text=True, timeout=90)
+    done = subprocess.run(SAOS + ["demo", "--duration", "16", "--no-log"], capture_output=True, text=True, timeout=90)
     assert done.returncode == 0, done.stderr
     text = done.stdout
     assert "ENGAGING -> ENGAGED" in text and "preset BASE -> SAOS" in text
@@ -24,25 +24,28 @@ def test_demo_flies_base_then_saos_and_reports(tmp_path):
     assert "Traceback" not in done.stderr
 
 
-def test_run_stops_cleanly_on_sigterm_and_setpoints_stop():
+def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
     port = free_udp_port()
     sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "60"])
     try:
         run = subprocess.Popen(SAOS + ["run", "--connection", f"udpout:127.0.0.1:{port}", "--engage", "request",
-                                       "--engage-now", "--no-view"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
+                                       "--engage-now", "--no-view", "--log-dir", str(tmp_path)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         time.sleep(7.0)
         run.send_signal(signal.SIGTERM)
         out, err = run.communicate(timeout=10)
         assert run.returncode == 0, err
         assert "ENGAGED" in out and "hover per preset" in out and "Traceback" not in err
+        from saos_companion.flightlog.reader import open_log
+        log = open_log(next(tmp_path.glob("*.mcap")))
+        assert not log.truncated and log.topic("/control/setpoint")      # closed with its summary
     finally:
         sitl.terminate()
         sitl.wait(timeout=5)
 
 
 def test_bad_connection_string_is_one_line(capsys):
-    assert main(["run", "--connection", "/dev/does-not-exist", "--duration", "1", "--no-view"]) == 2
+    assert main(["run", "--connection", "/dev/does-not-exist", "--duration", "1", "--no-view", "--no-log"]) == 2
     err = capsys.readouterr().err
     assert "cannot open '/dev/does-not-exist'" in err and len(err.strip().splitlines()) == 1
 

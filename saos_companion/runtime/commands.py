@@ -17,7 +17,7 @@ from rich.table import Table
 from ..params import ConfigError
 from .companion import Companion
 from .config import load_companion_config
-from .link import LinkError
+from .link import LinkError, MavLink
 from .summary import summarise
 
 
@@ -81,12 +81,12 @@ def run_companion(args, out: Console) -> int:
     if args.no_log:
         overrides["log.enabled"] = False
     cfg = load_companion_config(args.config, overrides)
-    log = open_flight_log(cfg, args.config, out)
     try:
-        comp = Companion(cfg, log=log)
+        link = MavLink(cfg.link)                 # first: no log file for a link that cannot open
     except LinkError as exc:
-        close_flight_log(log, out)
         raise ConfigError([str(exc)]) from None
+    log = open_flight_log(cfg, args.config, out)
+    comp = Companion(cfg, link=link, log=log)
     previous = _install_sigterm(comp)
     try:
         if args.engage_now:
