@@ -130,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--port", type=int, help="UDP port for the companion (default 14540)")
     sitl.add_argument("--gcs-port", type=int, help="UDP port for a ground station (default 14550; 0: none)")
     sitl.add_argument("--bind", help="address to listen on (default 127.0.0.1)")
+    sitl.add_argument("--serial", action="store_true", help="serve the companion link on a pseudo-terminal (a "
+                                                             "serial port; its path is printed)")
     sitl.add_argument("--loss", type=float, help="fault: packet loss [%%] each direction")
     sitl.add_argument("--latency", type=float, help="fault: added one-way delay [ms]")
     sitl.add_argument("--jitter", type=float, help="fault: random extra delay 0..this [ms]")

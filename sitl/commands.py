@@ -145,6 +145,7 @@ def run_sitl(args, out: Console) -> int:
     from .autopilot.server import SitlServer
     overrides: dict[str, Any] = {}
     for key, value in (("flavour", args.flavour), ("link.companion_port", args.port), ("link.gcs_port", args.gcs_port),
+                       ("link.companion_transport", "pty" if args.serial else None),
                        ("link.bind_host", args.bind), ("faults.loss_pct", args.loss), ("faults.latency_ms", args.latency),
                        ("faults.jitter_ms", args.jitter), ("faults.nan_pct", args.nan)):
         if value is not None:
@@ -173,9 +174,12 @@ def run_sitl(args, out: Console) -> int:
         raise ConfigError([f"saos sitl: cannot open UDP port {cfg.link.companion_port} on {cfg.link.bind_host}: "
                            f"{exc.strerror or exc}"]) from None
     signal.signal(signal.SIGTERM, lambda *a: server.stop_event.set())
+    if server.serial_path is not None:
+        print(f"serial {server.serial_path}", flush=True)     # plain, first line: scripts read it
     if not args.quiet:
-        out.print(f"simulated {cfg.flavour} autopilot, system {cfg.link.system_id}: companion udp "
-                  f"{cfg.link.bind_host}:{cfg.link.companion_port}"
+        link = (f"serial {server.serial_path} (connect e.g. {server.serial_path},921600)"
+                if server.serial_path else f"udp {cfg.link.bind_host}:{cfg.link.companion_port}")
+        out.print(f"simulated {cfg.flavour} autopilot, system {cfg.link.system_id}: companion {link}"
                   + (f", ground station udp {cfg.link.bind_host}:{cfg.link.gcs_port}" if cfg.link.gcs_port else "")
                   + f"; {cfg.aircraft} at {list(cfg.start_ned_m)} m in {cfg.wind}, mode {server.vehicle.mode}")
     try:

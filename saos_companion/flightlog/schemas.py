@@ -68,7 +68,9 @@ SCHEMAS: dict[str, dict] = {
         "preset": STRING, "sending": BOOLEAN}, description="Supervisor state, each tick"),
     "saos.LoopTiming": _obj("saos.LoopTiming", {
         "period_error_us": NUMBER, "step_us": NUMBER, "ticks": INTEGER, "overruns": INTEGER,
-        "log_dropped": INTEGER}, description="Control-loop timing, each tick"),
+        "log_dropped": INTEGER, "link_bytes_in": INTEGER, "link_bytes_out": INTEGER, "link_lost": INTEGER,
+        "link_bad": INTEGER}, required=["period_error_us", "step_us", "ticks", "overruns", "log_dropped"],
+        description="Control-loop timing and link statistics, each tick"),
     "saos.PlantState": _obj("saos.PlantState", {
         "position_ned_m": _vec(3), "velocity_ned_mps": _vec(3), "roll_rad": NUMBER, "pitch_rad": NUMBER,
         "yaw_rad": NUMBER, "thrust_n": NUMBER, "aoa_rad": NUMBER, "airspeed_mps": NUMBER, "mode": STRING,

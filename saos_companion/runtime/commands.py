@@ -130,8 +130,9 @@ def print_summary(comp: Companion, out: Console) -> None:
               f"error p50 {pe[0]:.0f} us, p99 {pe[1]:.0f} us, max {pe[2]:.0f} us; controller step p50 {step[0]:.0f} us;"
               f" input age at send p50 {lat[0] / 1000:.1f} ms, p99 {lat[1] / 1000:.1f} ms")
     ls = s["link"]
-    out.print(f"link: {ls.received} messages in ({ls.bad_data} bad, {ls.foreign} foreign), {ls.sent_setpoints} "
-              f"setpoints out; telemetry rejected: {s['rejected'] or 'none'}")
+    out.print(f"link: {ls.received} messages / {ls.bytes_received} bytes in ({ls.bad_data} bad, {ls.foreign} foreign, "
+              f"{ls.sequence_gaps} lost by sequence number), {ls.sent_setpoints} setpoints / {ls.bytes_sent} bytes out; "
+              f"telemetry rejected: {s['rejected'] or 'none'}")
 
 
 def free_udp_port() -> int:

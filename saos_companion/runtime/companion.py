@@ -356,8 +356,10 @@ class Companion:
         items = self._log_items
         f, sv, st = self.flavour, self.supervisor, self.stats
         sup = (sv.state.value, sv.reason, f, self.autopilot_mode, self.autopilot_armed, self.preset, sv.sending)
+        ls = self.link.stats
         tim = (st.period_error_us[-1] if st.period_error_us else None,
-               st.step_us[-1] if (st.step_us and out is not None) else None, st.ticks, st.overruns, self.log.dropped)
+               st.step_us[-1] if (st.step_us and out is not None) else None, st.ticks, st.overruns, self.log.dropped,
+               ls.bytes_received, ls.bytes_sent, ls.sequence_gaps, ls.bad_data)
         items.append(("/supervisor", t, lambda: _supervisor_dict(*sup)))
         items.append(("/loop/timing", t, lambda: dict(zip(TIMING_KEYS, tim))))
         if inp is not None:
@@ -482,7 +484,8 @@ def _input_dict(inp) -> dict:
             "airspeed_mps": inp.airspeed_mps, "aoa_rad": inp.aoa_rad, "aoa_valid": bool(inp.aoa_valid)}
 
 
-TIMING_KEYS = ("period_error_us", "step_us", "ticks", "overruns", "log_dropped")
+TIMING_KEYS = ("period_error_us", "step_us", "ticks", "overruns", "log_dropped", "link_bytes_in", "link_bytes_out",
+               "link_lost", "link_bad")
 
 
 def _supervisor_dict(state, reason, f, mode, armed, preset, sending) -> dict:

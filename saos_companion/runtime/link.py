@@ -39,6 +39,9 @@ class LinkStats:
     bad_data: int = 0
     sent_setpoints: int = 0
     send_errors: int = 0
+    bytes_received: int = 0
+    bytes_sent: int = 0
+    sequence_gaps: int = 0      # messages the autopilot sent that never arrived (MAVLink sequence numbers)
     by_type: dict[str, int] = field(default_factory=dict)
 
 
@@ -90,6 +93,7 @@ class MavLink:
                 self.stats.bad_data += 1
                 continue
             self.stats.received += 1
+            self.stats.bytes_received += len(msg.get_msgbuf())
             self.stats.by_type[kind] = self.stats.by_type.get(kind, 0) + 1
             src_ok = msg.get_srcSystem() == self.cfg.autopilot_system and (
                 self.cfg.autopilot_component == 0 or msg.get_srcComponent() == self.cfg.autopilot_component)
@@ -97,6 +101,7 @@ class MavLink:
                      and getattr(msg, "target_component", None) == self.cfg.source_component)
             if src_ok:
                 self.stats.from_autopilot += 1
+                self.stats.sequence_gaps = int(getattr(self.conn, "mav_loss", 0))
             elif not to_us:
                 self.stats.foreign += 1
                 continue
@@ -113,6 +118,7 @@ class MavLink:
         except Exception:
             self.stats.send_errors += 1
             return False
+        self.stats.bytes_sent += len(msg.get_msgbuf())
         if self.on_send is not None:
             self.on_send(msg)
         return True

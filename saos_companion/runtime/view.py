@@ -58,8 +58,9 @@ def render(comp: Companion) -> Group:
     t.add_row("loop", f"{comp.aircraft.controller.rate_hz:g} Hz  ticks {st.ticks}  overruns {st.overruns}  "
                       f"period error p99 {np.percentile(pe, 99):.0f} us")
     ls = comp.link.stats
-    t.add_row("link", f"rx {ls.received} (autopilot {ls.from_autopilot}, foreign {ls.foreign}, bad {ls.bad_data})  "
-                      f"setpoints {ls.sent_setpoints}  rejected {sum(comp.telemetry.rejected.values())}")
+    t.add_row("link", f"rx {ls.received} msgs {ls.bytes_received / 1024:.0f} KiB (autopilot {ls.from_autopilot}, "
+                      f"foreign {ls.foreign}, bad {ls.bad_data}, lost {ls.sequence_gaps})  setpoints {ls.sent_setpoints}"
+                      f"  rejected {sum(comp.telemetry.rejected.values())}")
     events = Text("\n".join(f"{e.t_s:7.2f} s  {e.source}: {e.text}" for e in comp.events[-6:]))
     return Group(t, Text(KEYS, style="dim"), events)
 

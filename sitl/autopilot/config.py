@@ -18,6 +18,9 @@ class LinkParams:
     gcs_port: int = param(14550, "UDP port for a ground station watching the same vehicle (0: none)", min=0,
                           max=65535)
     system_id: int = param(1, "the vehicle's MAVLink system id", min=1, max=254)
+    companion_transport: str = param("udp", "the companion link: UDP, or a serial port emulated by a "
+                                     "pseudo-terminal (its /dev/pts path is printed; connect at any baud)",
+                                     choices=("udp", "pty"))
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,8 @@ class RatesParams:
     attitude_target_hz: float = param(10.0, "ATTITUDE_TARGET echo (PX4 only)", "Hz", min=0.0, max=500.0)
     sys_status_hz: float = param(1.0, "SYS_STATUS", "Hz", min=0.0, max=50.0)
     system_time_hz: float = param(1.0, "SYSTEM_TIME", "Hz", min=0.0, max=50.0)
+    max_hz: float = param(500.0, "highest rate a stream can be set to (ArduPilot caps at 0.8 x SCHED_LOOP_RATE, "
+                          "40 Hz by default)", "Hz", min=1.0, max=2000.0)
 
 
 @dataclass(frozen=True)

@@ -50,10 +50,12 @@ class LinkStats:
 @dataclass
 class _Port:
     name: str
-    sock: socket.socket
+    sock: socket.socket | None          # UDP, or None for a pseudo-terminal (fd)
     parser: mav.MAVLink
-    peer: tuple | None = None
+    peer: tuple | str | None = None
     stats: LinkStats = field(default_factory=LinkStats)
+    fd: int | None = None
+    slave_fd: int | None = None
 
 
 class SitlServer:
@@ -76,8 +78,11 @@ class SitlServer:
         self.mav = mav.MAVLink(None, srcSystem=cfg.link.system_id, srcComponent=mav.MAV_COMP_ID_AUTOPILOT1)
         self.ports: list[_Port] = []
         self.selector = selectors.DefaultSelector()
+        self.serial_path: str | None = None
+        if cfg.link.companion_transport == "pty":
+            self._open_pty()
         for name, port in (("companion", cfg.link.companion_port), ("gcs", cfg.link.gcs_port)):
-            if port == 0:
+            if port == 0 or (name == "companion" and self.serial_path is not None):
                 continue
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.bind((cfg.link.bind_host, port))
@@ -94,8 +99,13 @@ class SitlServer:
         self.t0 = time.monotonic()
         self.intervals = self._default_intervals()
         self.next_due = {mid: 0.0 for mid in self.intervals}
-        self.params = {"COM_OF_LOSS_T" if self.flavour.name == "px4" else "SIM_GUIDED_TO": self.vehicle.timeout_s,
-                       "SIM_RATE_HZ": cfg.plant_rate_hz}
+        if self.flavour.name == "px4":
+            self.params = {"COM_OF_LOSS_T": self.vehicle.timeout_s, "COM_OBL_RC_ACT": 5.0, "MAV_FWDEXTSP": 1.0,
+                           "MAV_SYS_ID": float(cfg.link.system_id), "SIM_RATE_HZ": cfg.plant_rate_hz}
+        else:
+            self.params = {"SIM_GUIDED_TO": self.vehicle.timeout_s, "SERIAL2_PROTOCOL": 2.0, "TRIM_THROTTLE": 45.0,
+                           "SYSID_THISMAV": float(cfg.link.system_id), "SCHED_LOOP_RATE": 1.25 * cfg.rates.max_hz,
+                           "SIM_RATE_HZ": cfg.plant_rate_hz}
         self.stop_event = threading.Event()
         self.thread: threading.Thread | None = None
         self.last_setpoint = None
@@ -103,6 +113,20 @@ class SitlServer:
         self.truth_every = max(int(round(cfg.plant_rate_hz / TRUTH_RATE_HZ)), 1)
 
     # --- set-up ---------------------------------------------------------------------------
+
+    def _open_pty(self) -> None:
+        """A serial port as a pseudo-terminal pair: we keep the master, the companion opens the slave."""
+        import os
+        import tty
+        master, slave = os.openpty()
+        tty.setraw(slave)                    # no line discipline: bytes pass unchanged
+        os.set_blocking(master, False)
+        self.serial_path = os.ttyname(slave)
+        parser = mav.MAVLink(None, srcSystem=0, srcComponent=0)
+        parser.robust_parsing = True
+        port = _Port("companion", None, parser, peer="pty", fd=master, slave_fd=slave)
+        self.ports.append(port)
+        self.selector.register(master, selectors.EVENT_READ, port)
 
     def _default_intervals(self) -> dict[int, float]:
         r = self.cfg.rates
@@ -124,8 +148,9 @@ class SitlServer:
         return {mid: (1.0 / hz if hz > 0 else 0.0) for mid, hz in streams.items()}
 
     @property
-    def address(self) -> tuple[str, int]:
-        return self.ports[0].sock.getsockname()
+    def address(self) -> tuple[str, int] | str:
+        p = self.ports[0]
+        return self.serial_path if p.sock is None else p.sock.getsockname()
 
     # --- time -----------------------------------------------------------------------------
 
@@ -165,7 +190,11 @@ class SitlServer:
 
     def _write(self, port: _Port, data: bytes) -> None:
         try:
-            port.sock.sendto(data, port.peer)
+            if port.fd is not None:
+                import os
+                os.write(port.fd, data)      # a full terminal buffer raises: the byte stream drops it
+            else:
+                port.sock.sendto(data, port.peer)
             port.stats.sent += 1
         except OSError:
             port.stats.dropped_out += 1
@@ -287,7 +316,13 @@ class SitlServer:
             port: _Port = key.data
             while True:
                 try:
-                    data, addr = port.sock.recvfrom(65536)
+                    if port.fd is not None:
+                        import os
+                        data, addr = os.read(port.fd, 65536), "pty"
+                        if not data:
+                            break
+                    else:
+                        data, addr = port.sock.recvfrom(65536)
                 except (BlockingIOError, InterruptedError):
                     break
                 except OSError:
@@ -390,8 +425,11 @@ class SitlServer:
             if mid not in self.intervals and mid not in (mav.MAVLINK_MSG_ID_ATTITUDE_TARGET,):
                 self._ack(port, msg, c, unsupported)
                 return
-            self.intervals[mid] = 0.0 if interval_us < 0 else (self._default_intervals().get(mid, 0.1)
-                                                               if interval_us == 0 else interval_us / 1e6)
+            interval = 0.0 if interval_us < 0 else (self._default_intervals().get(mid, 0.1)
+                                                    if interval_us == 0 else interval_us / 1e6)
+            if interval > 0.0:
+                interval = max(interval, 1.0 / self.cfg.rates.max_hz)     # the autopilot's own rate cap
+            self.intervals[mid] = interval
             self.next_due.setdefault(mid, 0.0)
             self._ack(port, msg, c, ok)
         elif c == mav.MAV_CMD_REQUEST_MESSAGE:
@@ -467,9 +505,14 @@ class SitlServer:
         self.stop_event.set()
         if self.thread is not None:
             self.thread.join(timeout=2.0)
+        import os
         for p in self.ports:
-            self.selector.unregister(p.sock)
-            p.sock.close()
+            self.selector.unregister(p.sock if p.sock is not None else p.fd)
+            if p.sock is not None:
+                p.sock.close()
+            else:
+                os.close(p.fd)
+                os.close(p.slave_fd)
 
     def __enter__(self):
         return self.start()
