@@ -100,6 +100,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return run_demo(args, out)
 
 
+def cmd_preflight(args: argparse.Namespace) -> int:
+    from .runtime.commands import run_preflight
+    return run_preflight(args, out)
+
+
 def cmd_log(args: argparse.Namespace) -> int:
     from .flightlog.commands import run_log_command
     return run_log_command(args, out)
@@ -165,6 +170,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--log-dir", help="where the MCAP flight log goes (default: the file's log.directory, logs/)")
     run.add_argument("--no-log", action="store_true", help="do not write a flight log")
     run.set_defaults(func=cmd_run)
+
+    pre = sub.add_parser("preflight", help="before a flight: does everything the controller needs arrive from the "
+                                           "autopilot, fast enough, with the right parameters?")
+    pre.add_argument("--connect", help="mavutil connection string, e.g. /dev/ttyAMA0,921600 (default: the file's)")
+    pre.add_argument("--config", default="default", help="companion file or bundled name")
+    pre.add_argument("--seconds", type=float, default=4.0, help="how long to measure the inputs (default %(default)s)")
+    pre.add_argument("--no-interactive", action="store_true", help="skip the move-the-aircraft frame check")
+    pre.set_defaults(func=cmd_preflight)
 
     demo = sub.add_parser("demo", help="start the SITL and the companion, fly BASE then SAOS, print what happened")
     demo.add_argument("--flavour", choices=("px4", "ardupilot"), default="px4")

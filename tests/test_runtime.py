@@ -91,6 +91,7 @@ def test_companion_engages_and_holds_the_reference(flights, flavour):
     assert engaged(f) and f.error_m() < 0.1
     assert f.sitl.vehicle.setpoints_accepted > 400
     assert f.comp.link.stats.bad_data == 0 and not f.comp.telemetry.rejected
+    assert f.comp.link.stats.sequence_gaps == 0                      # loopback loses nothing
 
 
 @pytest.mark.parametrize("flavour, timeout_s", [("px4", 1.0), ("ardupilot", 3.0)])
@@ -117,7 +118,9 @@ def test_holds_with_packet_loss_and_jitter(flights, flavour):
     assert engaged(f), [f"{e.t_s:.2f} {e.text}" for e in f.comp.events]
     assert f.error_m() < 0.15
     assert not [e for e in f.comp.events if "FAILSAFE" in e.text]
-    assert f.sitl.ports[0].stats.dropped_out > 100
+    dropped = f.sitl.ports[0].stats.dropped_out
+    assert dropped > 100
+    assert 0.5 * dropped < f.comp.link.stats.sequence_gaps < 2.0 * dropped + 50   # the gaps are the losses
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])

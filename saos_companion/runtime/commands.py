@@ -187,3 +187,32 @@ def run_demo(args, out: Console) -> int:
     if log is not None:
         out.print(f"inspect it: saos log summary {log.path}   (or open it in Foxglove)")
     return 0
+
+
+def run_preflight(args, out: Console) -> int:
+    import sys as _sys
+
+    from .preflight import FAIL, PASS, SKIP, WARN, Preflight, interactive_frame_check
+    if not (args.seconds >= 1.0 and math.isfinite(args.seconds)):
+        raise ConfigError([f"--seconds: expected at least 1, got {args.seconds}"])
+    overrides = {"link.connection": args.connect} if args.connect else {}
+    cfg = load_companion_config(args.config, overrides)
+    try:
+        pre = Preflight(cfg, say=out.print)
+    except LinkError as exc:
+        raise ConfigError([str(exc)]) from None
+    interactive = not args.no_interactive and _sys.stdin.isatty()
+    try:
+        checks = pre.run(args.seconds, interactive_frame_check if interactive else None)
+    finally:
+        pre.link.close()
+    style = {PASS: "green", WARN: "yellow", FAIL: "bold red", SKIP: "dim"}
+    table = Table(title=f"saos preflight: {cfg.link.connection}")
+    for col in ("check", "result", "measured", "needed", "what to change"):
+        table.add_column(col)
+    for c in checks:
+        table.add_row(c.name, f"[{style[c.status]}]{c.status}[/]", c.measured, c.needed, c.fix)
+    out.print(table)
+    failed = [c.name for c in checks if c.status == FAIL]
+    out.print("ready to fly" if not failed else f"not ready: {', '.join(failed)}")
+    return 0 if not failed else 1

@@ -66,6 +66,8 @@ class MavLink:
         self.stats = LinkStats()
         self.t0_ns = time.monotonic_ns()
         self.on_send = None            # called with every message sent (the flight log)
+        self._seq_last: int | None = None
+        self._seq_expected = self._seq_got = 0
 
     @property
     def fd(self) -> int | None:
@@ -101,12 +103,25 @@ class MavLink:
                      and getattr(msg, "target_component", None) == self.cfg.source_component)
             if src_ok:
                 self.stats.from_autopilot += 1
-                self.stats.sequence_gaps = int(getattr(self.conn, "mav_loss", 0))
+                self._count_sequence(msg.get_seq())
             elif not to_us:
                 self.stats.foreign += 1
                 continue
             out.append(Received(msg, t, src_ok, to_us))
         return out
+
+    def _count_sequence(self, seq: int) -> None:
+        """Messages lost on the way, from the autopilot's 8-bit sequence numbers; a late (reordered)
+        packet is not a loss (pymavlink's own counter takes it for 255 lost ones)."""
+        if self._seq_last is None:
+            self._seq_last, self._seq_expected, self._seq_got = seq, 1, 1
+            return
+        step = (seq - self._seq_last) % 256
+        self._seq_got += 1
+        if 0 < step < 128:
+            self._seq_expected += step
+            self._seq_last = seq
+        self.stats.sequence_gaps = max(self._seq_expected - self._seq_got, 0)
 
     # --- send -----------------------------------------------------------------------------
 

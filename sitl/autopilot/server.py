@@ -145,7 +145,8 @@ class SitlServer:
         }
         if self.flavour.echoes_attitude_target:
             streams[mav.MAVLINK_MSG_ID_ATTITUDE_TARGET] = r.attitude_target_hz
-        return {mid: (1.0 / hz if hz > 0 else 0.0) for mid, hz in streams.items()}
+        cap = r.max_hz
+        return {mid: (1.0 / min(hz, cap) if hz > 0 else 0.0) for mid, hz in streams.items()}
 
     @property
     def address(self) -> tuple[str, int] | str:
@@ -174,6 +175,7 @@ class SitlServer:
 
     def send(self, msg, only: _Port | None = None) -> None:
         data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256     # pack() does not advance it; receivers count gaps by it
         now = self.now()
         for port in self.ports:
             if port.peer is None or (only is not None and port is not only):
