@@ -439,7 +439,8 @@ class SitlServer:
             if mid == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
                 self._ack(port, msg, c, ok)
                 caps = 8192 | 64 | 2 | 4 | 8
-                self.send(self.mav.autopilot_version_encode(caps, (1 << 24) | (15 << 16), 0, 0, 0, [0] * 8, [0] * 8,
+                major, minor = (1, 15) if self.flavour.name == "px4" else (4, 5)    # what the SITL pretends to run
+                self.send(self.mav.autopilot_version_encode(caps, (major << 24) | (minor << 16), 0, 0, 0, [0] * 8, [0] * 8,
                                                             [0] * 8, 0, 0, 0), only=port)
             elif mid in self.intervals:
                 self._ack(port, msg, c, ok)
