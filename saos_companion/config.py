@@ -97,6 +97,31 @@ class SwitchingParams:
 
 
 @dataclass(frozen=True)
+class SearchParams:
+    """Soaring position search (AOSoar): move the reference to where throttle and motion are least."""
+
+    enabled: bool = param(False, "run the search (it can also be started in flight)")
+    rate_hz: float = param(10.0, "search update rate", "Hz", min=1.0, max=100.0)
+    throttle_weight: float = param(1.0, "cost per unit of throttle (0..1)", min=0.0)
+    speed_weight: float = param(0.05, "cost per m/s of along-wind plus vertical ground speed", "s/m", min=0.0)
+    pitch_rate_weight: float = param(0.02, "cost per rad/s of pitch rate", "s/rad", min=0.0)
+    arrival_radius_m: float = param(0.15, "within this of the reference counts as arrived", "m", min=0.01)
+    dwell_s: float = param(5.0, "time to stay arrived before the cost is judged", "s", min=0.5)
+    timeout_s: float = param(15.0, "judge the cost anyway after this long without arriving", "s", min=1.0)
+    cost_threshold: float = param(0.03, "a mean cost at or below this is good enough: stay", min=0.0)
+    step_fine_m: float = param(0.05, "step when the cost is below 1.5 x the threshold", "m", min=0.0)
+    step_small_m: float = param(0.1, "step when the cost is 1.5..3 x the threshold", "m", min=0.0)
+    step_mid_m: float = param(0.2, "step when the cost is 3..5 x the threshold", "m", min=0.0)
+    step_big_m: float = param(0.3, "step when the cost is above 5 x the threshold", "m", min=0.0)
+    max_steps: int = param(200, "after this many moves, go back to the best position found and stay", min=1)
+    box_ned_m: tuple[float, float, float, float, float, float] = param(
+        (-1.5, 2.5, -1.0, 1.0, -3.6, -0.8), "the reference stays inside x_min, x_max, y_min, y_max, z_min, z_max",
+        "m")
+    min_height_m: float = param(0.8, "and at least this high above the floor (NED z = 0)", "m", min=0.0)
+    seed: int = param(0, "seed of the random first direction", min=0)
+
+
+@dataclass(frozen=True)
 class ResearchOptions:
     """Reproduction aids and study options; all off by default (see docs/controller.md)."""
 
@@ -156,6 +181,7 @@ class ControllerParams:
     wls: WlsParams = section(WlsParams)
     switching: SwitchingParams = section(SwitchingParams)
     research: ResearchOptions = section(ResearchOptions)
+    search: SearchParams = section(SearchParams)
 
     @property
     def period_s(self) -> float:
