@@ -208,3 +208,30 @@ def test_garbage_on_the_link_and_nan_fields_do_not_crash_it(flights):
     assert f.comp.link.stats.bad_data > 0 or f.comp.link.stats.foreign > 0
     assert sum(f.comp.telemetry.rejected.values()) > 10
     assert f.error_m() < 0.15
+
+
+def test_search_started_paused_and_reset_in_flight_and_its_moves_are_events(flights):
+    """From a reference in too little updraft, the search (started by a ground-station command) moves the
+    reference; keyboard pauses it, the RC switch restarts it, MAV_CMD_USER_3 -1 resets it."""
+    f = flights("px4", gcs=True, companion={"switch.rc_search_channel": 8, "reference_ned_m": [-1.0, 0.0, -2.1]},
+                sitl={"start_ned_m": [-1.0, 0.0, -2.1]})
+    assert f.wait_for(lambda: engaged(f), 6.0)
+    comp = f.comp
+    gcs = _gcs(f)
+    time.sleep(0.3)
+    gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_3, 0, 1, 0, 0, 0, 0, 0, 0)
+    ack = _await(gcs, "COMMAND_ACK", cond=lambda m: m.command == mav.MAV_CMD_USER_3)
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    assert f.wait_for(lambda: any(e.source == "search" for e in comp.events), 25.0), comp.events
+    assert comp.ref.position_ned_m != (-1.0, 0.0, -2.1)
+    handle_key(comp, "g")
+    assert comp.search.names() == ["paused"]
+    f.sitl.set_rc(8, 1100)
+    time.sleep(0.4)
+    f.sitl.set_rc(8, 1900)                       # switch up: start again
+    assert f.wait_for(lambda: comp.search.names() == ["running"], 2.0)
+    gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_3, 0, -1, 0, 0, 0, 0, 0, 0)
+    assert f.wait_for(lambda: comp.search.names() == ["idle"], 2.0)
+    assert comp.ref.position_ned_m == pytest.approx((-1.0, 0.0, -2.1))
+    assert {"mavlink", "keyboard", "rc8"} <= {e.source for e in comp.events if e.text.startswith("search")}
+    gcs.close()

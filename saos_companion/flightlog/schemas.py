@@ -71,6 +71,9 @@ SCHEMAS: dict[str, dict] = {
         "log_dropped": INTEGER, "link_bytes_in": INTEGER, "link_bytes_out": INTEGER, "link_lost": INTEGER,
         "link_bad": INTEGER}, required=["period_error_us", "step_us", "ticks", "overruns", "log_dropped"],
         description="Control-loop timing and link statistics, each tick"),
+    "saos.Search": _obj("saos.Search", {
+        "state": STRING, "reference_ned_m": _vec(3), "mean_cost": NUMBER, "steps": INTEGER, "best_cost": NUMBER,
+        "best_ned_m": _vec(3)}, description="Soaring position search: state and the reference it flies"),
     "saos.PlantState": _obj("saos.PlantState", {
         "position_ned_m": _vec(3), "velocity_ned_mps": _vec(3), "roll_rad": NUMBER, "pitch_rad": NUMBER,
         "yaw_rad": NUMBER, "thrust_n": NUMBER, "aoa_rad": NUMBER, "airspeed_mps": NUMBER, "mode": STRING,

@@ -169,7 +169,7 @@ class FlightLog:
                 "/truth/pose/tf": "foxglove.FrameTransforms", "/log": "foxglove.Log",
                 "/state/input": "saos.ControllerInput", "/control/step": "saos.StepRecord",
                 "/control/setpoint": "saos.Setpoint", "/supervisor": "saos.Supervisor",
-                "/loop/timing": "saos.LoopTiming", "/truth/state": "saos.PlantState"}.get(topic)
+                "/loop/timing": "saos.LoopTiming", "/truth/state": "saos.PlantState", "/search": "saos.Search"}.get(topic)
         if name is None:
             return "saos.Any", {"title": "saos.Any", "type": "object"}
         return name, SCHEMAS[name]

@@ -27,6 +27,7 @@ from typing import Callable
 from ..config import load_aircraft_config
 from ..control.indi import MODE_NAMES, Reference, SaosController
 from ..control.presets import PAPER_PRESETS, PRESETS
+from ..control.search import RUNNING, STATE_NAMES, PositionSearch
 from .config import CompanionConfig
 from ..flightlog.writer import stamp
 from .flavours import flavour_of_autopilot
@@ -42,6 +43,7 @@ SPIN_NS = 300_000          # busy-wait the last 0.3 ms before a deadline (sleep 
 HISTORY = 360_000          # samples kept for the summary (one hour at 100 Hz)
 USER_CMD_PRESET = mav.MAV_CMD_USER_1
 USER_CMD_REFERENCE = mav.MAV_CMD_USER_2
+USER_CMD_SEARCH = mav.MAV_CMD_USER_3      # param1: 1 start, 0 pause, -1 reset
 LOGGING_SWITCH_INTERVAL_S = 0.001
 WRITER_MARGIN_NS = 400_000   # the log writer stops this long before the next tick
 PARAMS = ("SAOS_PRESET", "SAOS_REF_X", "SAOS_REF_Y", "SAOS_REF_Z")
@@ -91,6 +93,10 @@ class Companion:
         self.supervisor = Supervisor(cfg.engage.mode, cfg.engage.lead_s, cfg.engage.reengage)
         self.link = link if link is not None else MavLink(cfg.link)
         self.ref = Reference(tuple(cfg.reference_ned_m), cfg.heading_rad)
+        self.search = PositionSearch(self.aircraft.controller.search, cfg.reference_ned_m, cfg.heading_rad)
+        self.search_every = max(int(round(self.aircraft.controller.rate_hz / self.aircraft.controller.search.rate_hz)), 1)
+        self.rc_search_band: str | None = None
+        self.search_autostarted = False
         self.on_event = on_event
         self.t0_ns = time.monotonic_ns()
         self.events: list[Event] = []
@@ -155,8 +161,49 @@ class Companion:
             self.event(source, f"refused reference {new}: outside the flight box")
             return False
         self.ref = Reference(new, self.ref.heading_rad)
+        self.search.initial[:, 0] = new           # a hand-set reference is where the search starts again
+        state = self.search.state[0]
+        self.search.reset()
+        if state == RUNNING:
+            self.search.start()
         self.event(source, f"reference -> ({new[0]:.2f}, {new[1]:.2f}, {new[2]:.2f}) m")
         return True
+
+    def search_command(self, action: str, source: str) -> bool:
+        """start | pause | reset the soaring position search."""
+        if action == "start":
+            self.search.start()
+        elif action == "pause":
+            self.search.pause()
+        elif action == "reset":
+            self.search.reset()
+            self.ref = Reference(tuple(float(v) for v in self.search.ref[:, 0]), self.ref.heading_rad)
+        else:
+            return False
+        self.event(source, f"search {action}: {STATE_NAMES[int(self.search.state[0])]}")
+        return True
+
+    def _search_step(self) -> None:
+        """At the search's rate while engaged: update, and fly the reference it chose."""
+        if self.search.state[0] != RUNNING or self.supervisor.state != State.ENGAGED or self.stats.ticks % self.search_every:
+            return
+        pose, rates, thr = self.telemetry.pose, self.telemetry.rates, self.telemetry.throttle
+        if pose is None:
+            return
+        q = rates.value[1] if rates is not None else 0.0
+        throttle = self.last_output.throttle if self.last_output is not None else (thr.value if thr else 0.0)
+        moved = self.search.update(pose.value[0], pose.value[1], throttle, q)
+        if self.log is not None:
+            s = self.search
+            self.log.log("/search", {"state": STATE_NAMES[int(s.state[0])], "reference_ned_m": s.ref[:, 0].tolist(),
+                                     "mean_cost": float(s.mean[0]), "steps": int(s.steps[0]),
+                                     "best_cost": float(s.best_cost[0]), "best_ned_m": s.best_ref[:, 0].tolist()},
+                         self._unix())
+        if moved[0]:
+            new = tuple(float(v) for v in self.search.ref[:, 0])
+            self.ref = Reference(new, self.ref.heading_rad)
+            self.event("search", f"reference -> ({new[0]:.2f}, {new[1]:.2f}, {new[2]:.2f}) m, "
+                                 f"step {int(self.search.steps[0])}")
 
     def request_engage(self) -> None:
         """Engage: request mode — start the setpoint stream, then ask for the mode."""
@@ -224,6 +271,11 @@ class Companion:
             if self.rc_band is not None and band != "mid":
                 self.set_preset(sw.rc_low_preset if band == "low" else sw.rc_high_preset, f"rc{sw.rc_channel}")
             self.rc_band = band
+        band = self._band(sw.rc_search_channel)
+        if band is not None and band != self.rc_search_band:
+            if self.rc_search_band is not None and band != "mid":
+                self.search_command("start" if band == "high" else "pause", f"rc{sw.rc_search_channel}")
+            self.rc_search_band = band
         band = self._band(sw.rc_reference_channel)
         if band is not None and band != self.rc_reference_band:
             if self.rc_reference_band is not None:
@@ -236,6 +288,10 @@ class Companion:
         if m.command == USER_CMD_PRESET:
             i = int(m.param1) if math.isfinite(m.param1) else -1
             ok = 0 <= i < len(PAPER_PRESETS) and self.set_preset(PAPER_PRESETS[i], "mavlink")
+            self.link.ack(m, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
+        elif m.command == USER_CMD_SEARCH:
+            action = {1: "start", 0: "pause", -1: "reset"}.get(int(m.param1) if math.isfinite(m.param1) else 9)
+            ok = action is not None and self.search_command(action, "mavlink")
             self.link.ack(m, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
         elif m.command == USER_CMD_REFERENCE:
             ok = self.move_reference(m.param1, m.param2, m.param3, "mavlink")
@@ -310,6 +366,11 @@ class Companion:
         was_engaged = self.supervisor.state == State.ENGAGED
         for text in self.supervisor.update(situation):
             self.event("supervisor", text)
+        if (self.aircraft.controller.search.enabled and self.supervisor.state == State.ENGAGED
+                and self.search.state[0] == 0 and not self.search_autostarted):
+            self.search_autostarted = True
+            self.search_command("start", "config")
+        self._search_step()
         sent = False
         out = None
         if inp is not None:

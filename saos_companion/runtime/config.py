@@ -63,6 +63,8 @@ class SwitchConfig:
     rc_low_max_us: int = param(1300, "upper edge of the low band", "us", min=800, max=2200)
     rc_high_preset: str = param("SAOS", "preset above rc_high_min_us")
     rc_high_min_us: int = param(1700, "lower edge of the high band", "us", min=800, max=2200)
+    rc_search_channel: int = param(0, "RC channel (1-18) for the soaring position search: high starts it, low pauses "
+                                   "it (0: off)", min=0, max=18)
     rc_reference_channel: int = param(0, "RC channel (1-18) whose low/mid/high bands move the reference to the "
                                       "configured one plus the low/none/high offset (0: off)", min=0, max=18)
     rc_reference_low_offset_m: tuple[float, float, float] = param((0.0, 0.0, 0.2), "offset (NED) in the low band",

@@ -63,6 +63,7 @@ class TelemetryStore:
     aoa: Sample | None = None            # rad
     throttle: Sample | None = None       # 0..1 (VFR_HUD)
     rc: Sample | None = None             # list of PWM
+    rates: Sample | None = None          # body rates (p, q, r) rad/s
     accepted: dict[str, int] = field(default_factory=dict)
     rejected: dict[str, int] = field(default_factory=dict)
     last_rejection: str = ""
@@ -110,6 +111,8 @@ class TelemetryStore:
             return f"quaternion norm {norm:.3f} is not 1"
         self.attitude = Sample(tuple(c / norm for c in q), t_ns)
         self.quaternion_seen = True
+        if _finite(m.rollspeed, m.pitchspeed, m.yawspeed):
+            self.rates = Sample((m.rollspeed, m.pitchspeed, m.yawspeed), t_ns)
         return None
 
     def _attitude(self, m, t_ns):

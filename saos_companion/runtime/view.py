@@ -18,7 +18,7 @@ from ..control.presets import PAPER_PRESETS
 from .companion import Companion
 
 KEYS = ("1-6 preset (" + ", ".join(f"{i + 1} {p}" for i, p in enumerate(PAPER_PRESETS)) + ")  e engage  "
-        "w/s x+-  a/d y+-  r/f up/down 0.1 m  q quit")
+        "w/s x+-  a/d y+-  r/f up/down 0.1 m  g search start/pause  x search reset  q quit")
 STEP_M = 0.1
 
 
@@ -53,6 +53,9 @@ def render(comp: Companion) -> Group:
         p = np.array(comp.telemetry.pose.value[0])
         e = p - np.array(comp.ref.position_ned_m)
         t.add_row("position", f"({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m   error ({e[0]:+.3f}, {e[1]:+.3f}, {e[2]:+.3f}) m")
+    sr = comp.search
+    t.add_row("search", f"{['idle', 'running', 'paused', 'done'][int(sr.state[0])]}  steps {int(sr.steps[0])}  "
+                        f"mean cost {float(sr.mean[0]):.3f}  best {float(sr.best_cost[0]):.3f}")
     st = comp.stats
     pe = np.array(list(st.period_error_us)[-500:]) if st.period_error_us else np.zeros(1)
     t.add_row("loop", f"{comp.aircraft.controller.rate_hz:g} Hz  ticks {st.ticks}  overruns {st.overruns}  "
@@ -105,6 +108,10 @@ def handle_key(comp: Companion, key: str) -> None:
         comp.request_engage()
     elif key == "q":
         comp.stop()
+    elif key == "g":
+        comp.search_command("pause" if comp.search.state[0] == 1 else "start", "keyboard")
+    elif key == "x":
+        comp.search_command("reset", "keyboard")
     elif key and key in "wsadrf":
         x, y, z = comp.ref.position_ned_m
         dx = {"w": (STEP_M, 0, 0), "s": (-STEP_M, 0, 0), "a": (0, -STEP_M, 0), "d": (0, STEP_M, 0),
