@@ -108,6 +108,8 @@ class SearchParams:
     arrival_radius_m: float = param(0.15, "within this of the reference counts as arrived", "m", min=0.01)
     dwell_s: float = param(5.0, "time to stay arrived before the cost is judged", "s", min=0.5)
     timeout_s: float = param(15.0, "judge the cost anyway after this long without arriving", "s", min=1.0)
+    follow_radius_m: float = param(0.4, "an aircraft pushed farther than this from the reference takes the reference "
+                                   "with it (it cannot hold there; 0: never)", "m", min=0.0)
     cost_threshold: float = param(0.03, "a mean cost at or below this is good enough: stay", min=0.0)
     step_fine_m: float = param(0.05, "step when the cost is below 1.5 x the threshold", "m", min=0.0)
     step_small_m: float = param(0.1, "step when the cost is 1.5..3 x the threshold", "m", min=0.0)

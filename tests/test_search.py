@@ -81,3 +81,13 @@ def test_rows_of_a_batch_are_independent():
     _fly(one, bowl, 3000)
     _fly(both, bowl, 3000)
     assert np.allclose(both.ref[:, 0], one.ref[:, 0]) and np.array_equal(both.ref[:, 1], (1.5, 0.0, -3.0))
+
+
+def test_an_aircraft_pushed_away_takes_the_reference_with_it():
+    s = PositionSearch(PARAMS, (1.0, 0.0, -2.0), 0.0)
+    s.start()
+    s.update((1.0, 0.0, -2.0), (0.0, 0.0, 0.0), 0.5, 0.0)
+    moved = s.update((1.6, 0.0, -2.3), (1.0, 0.0, 0.0), 0.0, 0.0)     # 0.67 m away: it cannot hold there
+    assert moved[0] and np.allclose(s.ref[:, 0], (1.6, 0.0, -2.3)) and s.count[0] == 0
+    far = s.update((9.0, 0.0, -2.3), (1.0, 0.0, 0.0), 0.0, 0.0)       # ... but never out of the box
+    assert far[0] and distance_to_box(s.ref[:, 0], PARAMS) == 0.0 and s.ref[0, 0] == PARAMS.box_ned_m[1]

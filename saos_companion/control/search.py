@@ -10,7 +10,9 @@ reference for ``dwell_s`` (or after ``timeout_s`` regardless):
   improves, step back the opposite way when it got worse (and forget the direction), a first move
   in a seeded random direction; the step grows with the cost;
 - the reference is clamped into ``box_ned_m`` and above ``min_height_m``; the best position found is
-  remembered, and after ``max_steps`` moves the search returns there and stays.
+  remembered, and after ``max_steps`` moves the search returns there and stays;
+- an aircraft pushed more than ``follow_radius_m`` away cannot hold the reference: the reference
+  jumps to where the aircraft is and the search starts over from there.
 
 One class for one aircraft or a batch: every state is an (N,) array (the search runs at a low rate,
 so numpy's per-call cost does not matter at N = 1).
@@ -104,11 +106,23 @@ class PositionSearch:
         self.count = np.where(run, self.count + 1, self.count)
         self.mean = np.where(run, self.mean + (cost - self.mean) / np.maximum(self.count, 1), self.mean)
         self.since = np.where(run, self.since + self.period_s, self.since)
-        near = np.linalg.norm(pos - self.ref, axis=0) <= p.arrival_radius_m
+        dist = np.linalg.norm(pos - self.ref, axis=0)
+        if p.follow_radius_m > 0.0:
+            pushed = run & (dist > p.follow_radius_m)
+            if pushed.any():                      # it cannot hold the reference: the reference follows it
+                self.ref[:, pushed] = self._clamp(pos)[:, pushed]
+                for name in ("mean", "count", "since", "arrived_for"):
+                    getattr(self, name)[pushed] = 0.0
+                self.prev_cost[pushed] = np.nan
+                self.prev_dir[pushed] = -1
+                moved |= pushed
+                run = run & ~pushed
+                dist = np.where(pushed, 0.0, dist)
+        near = dist <= p.arrival_radius_m
         self.arrived_for = np.where(run & near, self.arrived_for + self.period_s, np.where(run, 0.0, self.arrived_for))
         decide = run & ((self.arrived_for >= p.dwell_s) | (self.since >= p.timeout_s))
         if decide.any():
-            moved = self._decide(decide)
+            moved |= self._decide(decide)
         return moved
 
     def _decide(self, rows: np.ndarray) -> np.ndarray:
