@@ -112,7 +112,8 @@ def test_when_setpoints_stop_the_autopilot_failsafe_takes_over(flights, flavour,
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_holds_with_packet_loss_and_jitter(flights, flavour):
     f = flights(flavour, sitl={"faults.loss_pct": 20.0, "faults.jitter_ms": 30.0})
-    assert f.wait_for(lambda: engaged(f), 8.0), (f.sitl.flavour.name, f.port, f.comp.flavour and f.comp.flavour.name,
+    # a lossy link can swallow the first heartbeat, mode requests and the heartbeat that reports the mode
+    assert f.wait_for(lambda: engaged(f), 15.0), (f.sitl.flavour.name, f.port, f.comp.flavour and f.comp.flavour.name,
                                                  f.sitl.vehicle.mode, [e.text for e in f.comp.events], f.threads_at_start)
     time.sleep(8.0)
     assert engaged(f), [f"{e.t_s:.2f} {e.text}" for e in f.comp.events]
