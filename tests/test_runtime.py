@@ -33,7 +33,10 @@ class Flight:
         s_over = {"flavour": flavour, "link.companion_port": self.port, "link.gcs_port": self.gcs_port,
                   **(sitl or {})}
         self.sitl = SitlServer(load_sitl_config("default", s_over)).start()
-        c_over = {"link.connection": f"udpout:127.0.0.1:{self.port}", "engage.mode": "request", **(companion or {})}
+        # SITL and companion share one test process (and its interpreter lock): the staleness timeouts
+        # get room for that; the tests check behaviour, not the default timeout values
+        c_over = {"link.connection": f"udpout:127.0.0.1:{self.port}", "engage.mode": "request",
+                  "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25, **(companion or {})}
         self.comp = Companion(load_companion_config("default", c_over))
         import threading as _t
         self.threads_at_start = [t.name for t in _t.enumerate()]
