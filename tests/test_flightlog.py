@@ -43,7 +43,9 @@ def flight_log(tmp_path_factory):
     sitl = SitlServer(load_sitl_config("default", {"link.companion_port": port, "link.gcs_port": 0,
                                                    "faults.pose_dropout_s": [12.0, 5.0]})).start()
     cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "engage.mode": "request",
-                                            "preset": "BASE", "log.directory": str(folder)})
+                                            "preset": "BASE", "log.directory": str(folder),
+                                            # SITL and companion share this process: room in the timeouts
+                                            "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25})
     from rich.console import Console
     log = open_flight_log(cfg, "default", Console(file=open(os.devnull, "w")))
     comp = Companion(cfg, log=log)

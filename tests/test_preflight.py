@@ -113,7 +113,9 @@ def test_serial_path_over_a_pseudo_terminal():
         checks, _ = _preflight(serial)
         assert not [c for c in checks.values() if c.status == FAIL], checks
         assert checks["bandwidth"].status == PASS and "921600 baud" in checks["bandwidth"].measured
-        comp = Companion(load_companion_config("default", {"link.connection": serial, "engage.mode": "request"}))
+        comp = Companion(load_companion_config("default", {"link.connection": serial, "engage.mode": "request",
+                                                           "safety.telemetry_timeout_s": 0.25,
+                                                           "safety.pose_timeout_s": 0.25}))
         comp.request_engage()
         t = threading.Thread(target=comp.run, kwargs={"duration_s": 7.0}, daemon=True)
         t.start()
