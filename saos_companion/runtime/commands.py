@@ -151,8 +151,10 @@ def run_demo(args, out: Console) -> int:
                              "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     out.print(f"simulated {args.flavour} autopilot on udp 127.0.0.1:{port} (pid {sitl.pid}); companion engaging "
               f"with BASE, switching to SAOS at {args.duration / 2:g} s")
+    # both processes share this machine: the demo gives the staleness checks room (0.25 s, default 0.1 s)
     cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "engage.mode": "request",
-                                            "preset": "BASE", "log.enabled": not args.no_log})
+                                            "preset": "BASE", "log.enabled": not args.no_log,
+                                            "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25})
     log = open_flight_log(cfg, "default", out, kind="demo")
     comp = Companion(cfg, on_event=lambda e: out.print(f"{e.t_s:7.2f} s  {e.source}: {e.text}"), log=log)
     previous = _install_sigterm(comp)
