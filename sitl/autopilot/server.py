@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import heapq
 import math
+import os
+import tty
 import random
 import selectors
 import socket
@@ -24,6 +26,8 @@ from typing import Callable
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from saos_companion.config import load_aircraft_config
+from saos_companion.control.backend import SCALAR
+from saos_companion.control.frames import quat_from_zxy, zyx_from_quat
 
 from ..plant.aero import plant_aero
 from ..plant.config import load_plant_config
@@ -116,8 +120,6 @@ class SitlServer:
 
     def _open_pty(self) -> None:
         """A serial port as a pseudo-terminal pair: we keep the master, the companion opens the slave."""
-        import os
-        import tty
         master, slave = os.openpty()
         tty.setraw(slave)                    # no line discipline: bytes pass unchanged
         os.set_blocking(master, False)
@@ -193,7 +195,6 @@ class SitlServer:
     def _write(self, port: _Port, data: bytes) -> None:
         try:
             if port.fd is not None:
-                import os
                 os.write(port.fd, data)      # a full terminal buffer raises: the byte stream drops it
             else:
                 port.sock.sendto(data, port.peer)
@@ -236,8 +237,6 @@ class SitlServer:
             if mid == mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
                 return self.mav.attitude_quaternion_encode(ms, w, x, y, z, f(s.roll_rate), f(s.pitch_rate),
                                                            f(s.yaw_rate))
-            from saos_companion.control.backend import SCALAR
-            from saos_companion.control.frames import zyx_from_quat
             roll, pitch, yaw = zyx_from_quat(w, x, y, z, xp=SCALAR)
             return self.mav.attitude_encode(ms, roll, pitch, yaw, f(s.roll_rate), f(s.pitch_rate), f(s.yaw_rate))
         pose_out = self._in_dropout(self.cfg.faults.pose_dropout_s)
@@ -319,7 +318,6 @@ class SitlServer:
             while True:
                 try:
                     if port.fd is not None:
-                        import os
                         data, addr = os.read(port.fd, 65536), "pty"
                         if not data:
                             break
@@ -455,8 +453,6 @@ class SitlServer:
     # --- running --------------------------------------------------------------------------
 
     def _log_truth(self) -> None:
-        from saos_companion.control.backend import SCALAR
-        from saos_companion.control.frames import quat_from_zxy
         v = self.vehicle
         s, o = v.plant.state, v.outputs
         f = lambda a: float(a[0])
@@ -508,7 +504,6 @@ class SitlServer:
         self.stop_event.set()
         if self.thread is not None:
             self.thread.join(timeout=2.0)
-        import os
         for p in self.ports:
             self.selector.unregister(p.sock if p.sock is not None else p.fd)
             if p.sock is not None:
