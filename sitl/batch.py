@@ -1,4 +1,5 @@
-"""N simulated flights at once: the point-mass plant, its sensors and the real controller.
+"""N simulated flights at once: a plant (point mass or 6-DOF, ``sim.plant_model``), its sensors and the real
+controller.
 
 The plant runs at ``plant_rate_hz`` (semi-implicit Euler); the controller (``SaosController`` in
 batch mode — the same code the companion flies) runs at its own configured rate, at the first
@@ -20,9 +21,10 @@ from saos_companion.config import AircraftConfig
 from saos_companion.control.indi import MODE_FULL, Reference, SaosController
 from saos_companion.params import param
 
+from .plant import PLANT_MODELS, build_plant
 from .plant.aero import PlantAero
 from .plant.config import PlantConfig
-from .plant.point_mass import PlantState, PointMassPlant
+from .plant.point_mass import PlantState
 from .plant.trim import Trim
 from .noise import SharedNoise
 from .sensors import Sensors
@@ -31,6 +33,8 @@ from .sensors import Sensors
 @dataclass(frozen=True)
 class SimParams:
     plant_rate_hz: float = param(300.0, "plant integration rate (semi-implicit Euler)", "Hz", min=250.0, max=5000.0)
+    plant_model: str = param("point_mass", "the simulated aircraft: point mass with an attitude response, or the "
+                             "6-DOF rigid body with an emulated autopilot", choices=PLANT_MODELS)
 
 
 @dataclass
@@ -66,7 +70,8 @@ class BatchFlight:
         self.wind = wind
         self.aero = aero
         self.plant_cfg = plant_cfg
-        self.plant = PointMassPlant(plant_cfg, aero, state)
+        self.plant = build_plant(sim.plant_model, plant_cfg, aero, state,
+                                 wind.components(0.0, state.x, state.y, state.z))
         self.dt = 1.0 / sim.plant_rate_hz
         self.ctrl = SaosController(aircraft, batch_size=n)
         for name in sorted(set(presets)):
@@ -106,7 +111,7 @@ class BatchFlight:
         self._update_heading_error()
         roll, pitch, yaw, thr = self.cmd
         self.cmd = (np.where(ok, out.roll_rad, roll), np.where(ok, out.pitch_rad, pitch),
-                    np.where(ok, out.yaw_rad + self.heading_error, yaw), np.where(ok, out.throttle, thr))
+                    np.where(ok, out.yaw_rad, yaw), np.where(ok, out.throttle, thr))
         self.throttle = self.cmd[3]
         self.reduced = out.record.mode != MODE_FULL
 
@@ -141,7 +146,7 @@ class BatchFlight:
                     timings["control"].append(t1 - t0)
                     t0 = t1
             wind = self.wind.components(t, s.x, s.y, s.z)
-            out = self.plant.step(self.dt, wind, *self.cmd, active=self.active)
+            out = self.plant.step(self.dt, wind, *self.cmd, active=self.active, heading_error=self.heading_error)
             self.stalled_for = np.where(out.aoa_rad > stall_limit, self.stalled_for + self.dt, 0.0)
             self.freeze(self.stalled_for > self.stall_time_s, "stall")
             self.sensors.record(s, out)

@@ -1,1 +1,28 @@
-"""The simulated aircraft: its file (``config``), its wing (``aero``), the point mass, hover trim."""
+"""The simulated aircraft: two fidelities behind one interface.
+
+Both plants hold ``state`` (``PlantState`` fields, (N,) arrays) and ``outputs``, and offer
+``accelerations(state, wind)`` and ``step(dt, wind, roll, pitch, yaw, throttle, active, heading_error)``
+with the controller's attitude command (ZXY Euler angles) and throttle:
+- ``point_mass``: forces on a point, the attitude following the command as a 2nd-order response;
+- ``sixdof``: a rigid body with aerodynamic moments and surfaces, flown by an emulated PX4/ArduPlane
+  attitude and rate loop (``attitude_loop``).
+"""
+
+from __future__ import annotations
+
+from .aero import PlantAero
+from .config import PlantConfig
+from .point_mass import PlantState, PointMassPlant
+
+PLANT_MODELS = ("point_mass", "sixdof")
+
+
+def build_plant(model: str, cfg: PlantConfig, aero: PlantAero, state: PlantState, wind_at_start):
+    """The plant ``model`` for N aircraft starting in ``state`` (the 6-DOF one trims its elevator
+    and the autopilot's trim for ``wind_at_start``, the NED wind at each start)."""
+    if model == "point_mass":
+        return PointMassPlant(cfg, aero, state)
+    if model == "sixdof":
+        from .rigid_body import SixDofPlant
+        return SixDofPlant(cfg, aero, state, wind_at_start)
+    raise ValueError(f"unknown plant model {model!r}; expected one of {', '.join(PLANT_MODELS)}")

@@ -47,7 +47,7 @@ class PlantState:
         return cls(*(np.zeros(n) for _ in range(13)))
 
     def copy(self) -> "PlantState":
-        return PlantState(*(getattr(self, f).copy() for f in self.__dataclass_fields__))
+        return type(self)(*(getattr(self, f).copy() for f in self.__dataclass_fields__))
 
 
 @dataclass
@@ -141,9 +141,13 @@ class PointMassPlant:
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         return out
 
-    def step(self, dt: float, wind, roll_cmd, pitch_cmd, yaw_cmd, throttle_cmd, active=None) -> Outputs:
-        """Advance every active row by ``dt`` seconds under the given commands and wind."""
+    def step(self, dt: float, wind, roll_cmd, pitch_cmd, yaw_cmd, throttle_cmd, active=None,
+             heading_error=None) -> Outputs:
+        """Advance every active row by ``dt`` seconds under the given commands and wind
+        (``heading_error``: the autopilot holds the commanded yaw off by this much)."""
         s = self.state
+        if heading_error is not None:
+            yaw_cmd = yaw_cmd + heading_error
         out = self.accelerations(s, wind)
         il = self.cfg.inner_loop
         roll_cmd = np.clip(roll_cmd, -il.max_bank_rad, il.max_bank_rad)
