@@ -13,7 +13,7 @@ from rich.table import Table
 
 from . import __version__
 from .config import AircraftConfig, load_aircraft_config
-from .params import ConfigError, declarations, rows
+from .params import ConfigError, declarations, degree_name, rows
 
 out = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 200)  # no wrapping into pipes
 
@@ -44,13 +44,13 @@ def _params_table(title: str, cls: type) -> Table:
     for key, spec, default in declarations(cls):
         shown_key, shown_default, unit = key, default, spec.unit
         if spec.deg:
-            shown_key = key[:-4] + "_deg"
+            shown_key = degree_name(key) or key
             conv = math.degrees
             shown_default = (tuple(round(conv(v), 4) for v in default) if isinstance(default, tuple)
                              else round(conv(default), 4))
             lo = "" if spec.min is None else f"{conv(spec.min):g}"
             hi = "" if spec.max is None else f"{conv(spec.max):g}"
-            unit = "deg"
+            unit = "deg/s" if spec.unit == "rad/s" else "deg"
         else:
             lo = "" if spec.min is None else f"{spec.min:g}"
             hi = "" if spec.max is None else f"{spec.max:g}"
@@ -73,7 +73,7 @@ def cmd_sitl_params(args: argparse.Namespace) -> int:
 def cmd_sitl_map(args: argparse.Namespace) -> int:
     from pathlib import Path
     from sitl.commands import run_map
-    return run_map(args.aircraft, args.wind, Path(args.out), args.band, args.resolution, out)
+    return run_map(args.aircraft, args.wind, Path(args.out), args.band, args.resolution, out, args.plant_model)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -117,9 +117,12 @@ def cmd_log(args: argparse.Namespace) -> int:
 
 def _add_flight_setup_args(p: argparse.ArgumentParser) -> None:
     """Which aircraft flies in which wind: the batch simulations' common choice."""
+    from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES
     p.add_argument("--aircraft", help="controller's aircraft file (default eclipson_c)")
     p.add_argument("--plant", help="simulated aircraft file (default: same name as --aircraft)")
     p.add_argument("--wind", help="wind file (default ojf_ramp)")
+    p.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES,
+                   help="simulated aircraft: point_mass (default) or sixdof (rigid body + emulated autopilot)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -140,10 +143,13 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--aircraft", default="eclipson_c", help="aircraft file or bundled name")
     example.set_defaults(func=cmd_example)
 
+    from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES    # the SITL's own commands (light import)
     sitl = sub.add_parser("sitl", help="the simulated autopilot over MAVLink (default), the feasible-soaring map, "
                                        "simulator tunables")
     sitl.add_argument("--config", default="default", help="SITL file or bundled name (configs/sitl)")
     sitl.add_argument("--flavour", choices=("px4", "ardupilot"), help="autopilot behaviour (default: the file's)")
+    sitl.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES,
+                      help="simulated aircraft: point_mass or sixdof (default: the file's)")
     sitl.add_argument("--port", type=int, help="UDP port for the companion (default 14540)")
     sitl.add_argument("--gcs-port", type=int, help="UDP port for a ground station (default 14550; 0: none)")
     sitl.add_argument("--bind", help="address to listen on (default 127.0.0.1)")
@@ -166,6 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
     smap.add_argument("--out", default="feasible_map.png", help="PNG to write (default: %(default)s)")
     smap.add_argument("--band", type=float, default=None, help="|excess updraft| [m/s] drawn white (default 0.1)")
     smap.add_argument("--resolution", type=float, default=0.05, help="grid spacing [m] (default: %(default)s)")
+    smap.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default="point_mass",
+                      help="sixdof also requires the elevator to trim within its throw (default: %(default)s)")
     smap.set_defaults(func=cmd_sitl_map)
     ssearch = sitl_sub.add_parser("search", help="the position search's study: from starts outside the zero-throttle "
                                                  "region, how often and how fast BASE and SAOS find it")

@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from .params import ConfigError, load_section, param, section
+from .params import DEGREE_SUFFIXES, ConfigError, load_section, param, section
 
 DEG = math.pi / 180.0
 
@@ -245,10 +245,13 @@ def apply_overrides(data: Any, overrides: dict[str, Any] | None, where: str) -> 
             if not isinstance(child, dict):
                 raise ConfigError([f"{where}: {dotted}: {key} is not a section"])
             node = child
-        if leaf.endswith("_deg") and leaf[:-4] + "_rad" in node:
-            del node[leaf[:-4] + "_rad"]
-        if leaf.endswith("_rad") and leaf[:-4] + "_deg" in node:
-            del node[leaf[:-4] + "_deg"]
+        for rad, deg in DEGREE_SUFFIXES:      # a new value in one unit replaces the file's in the other
+            if leaf.endswith(deg):
+                node.pop(leaf[:-len(deg)] + rad, None)
+                break
+            if leaf.endswith(rad):
+                node.pop(leaf[:-len(rad)] + deg, None)
+                break
         node[leaf] = value
     return data
 

@@ -5,8 +5,9 @@ means, its SI unit, its range and, for angles, that users write it in degrees. T
 module walks nested dataclasses, so a whole configuration file is one tree of typed sections — the
 way PX4 declares module parameters in YAML next to the code that uses them.
 
-Angles are stored in radians in fields whose name ends in ``_rad``. If the field is declared with
-``deg=True`` a YAML file may give either ``<name>_rad`` or ``<name>_deg`` (converted on load).
+Angles are stored in radians in fields whose name ends in ``_rad`` (angular rates: ``_radps``). If
+the field is declared with ``deg=True`` a YAML file may give either ``<name>_rad`` or ``<name>_deg``
+(rates: ``_radps`` or ``_dps``), converted on load.
 """
 
 from __future__ import annotations
@@ -59,11 +60,21 @@ def _is_section(tp: Any) -> bool:
     return isinstance(tp, type) and dataclasses.is_dataclass(tp)
 
 
+DEGREE_SUFFIXES = (("_radps", "_dps"), ("_rad", "_deg"))   # stored name ending -> the same in degrees
+
+
+def degree_name(name: str) -> str | None:
+    """``pitch_max_rad`` -> ``pitch_max_deg``, ``rate_radps`` -> ``rate_dps``; None for other names."""
+    for rad, deg in DEGREE_SUFFIXES:
+        if name.endswith(rad):
+            return name[:-len(rad)] + deg
+    return None
+
+
 def _yaml_names(f: dataclasses.Field) -> list[str]:
     spec: Spec | None = f.metadata.get("spec")
-    if spec is not None and spec.deg and f.name.endswith("_rad"):
-        return [f.name, f.name[:-4] + "_deg"]
-    return [f.name]
+    in_degrees = degree_name(f.name) if spec is not None and spec.deg else None
+    return [f.name, in_degrees] if in_degrees else [f.name]
 
 
 _SHOW = reprlib.Repr()
@@ -163,7 +174,7 @@ def load_section(cls: type, data: Any, where: str, errors: list[str], prefix: st
             continue
         name = present[0]
         spec: Spec = f.metadata["spec"]
-        scale = math.pi / 180.0 if name.endswith("_deg") else 1.0
+        scale = math.pi / 180.0 if name != f.name else 1.0
         value, err = _convert(data[name], tp, spec, scale)
         if err:
             errors.append(f"{where}: {prefix}{name}: {err}")
@@ -195,7 +206,7 @@ def _user_value(value: Any, spec: Spec) -> tuple[Any, str]:
     if spec.deg:
         conv = (lambda v: round(math.degrees(v), 6))
         shown = tuple(conv(v) for v in value) if isinstance(value, tuple) else conv(value)
-        return shown, "deg"
+        return shown, "deg/s" if spec.unit == "rad/s" else "deg"
     return value, spec.unit
 
 
@@ -208,7 +219,7 @@ def rows(obj: Any, prefix: str = "") -> Iterator[Row]:
             continue
         spec: Spec = f.metadata["spec"]
         shown, unit = _user_value(value, spec)
-        name = f.name[:-4] + "_deg" if spec.deg and f.name.endswith("_rad") else f.name
+        name = (degree_name(f.name) if spec.deg else None) or f.name
         yield Row(f"{prefix}{name}", shown, unit, spec.doc)
 
 

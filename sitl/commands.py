@@ -20,7 +20,8 @@ from .plant.config import load_plant_config
 from .wind import load_wind_config, steady_wind
 
 
-def run_map(aircraft: str, wind: str, out_png: Path, band: float | None, resolution: float, out: Console) -> int:
+def run_map(aircraft: str, wind: str, out_png: Path, band: float | None, resolution: float, out: Console,
+            plant_model: str = "point_mass") -> int:
     if resolution <= 0.0 or not math.isfinite(resolution):
         raise ConfigError([f"--resolution: expected a positive number of metres, got {resolution}"])
     if band is not None and (band < 0.0 or not math.isfinite(band)):
@@ -30,7 +31,8 @@ def run_map(aircraft: str, wind: str, out_png: Path, band: float | None, resolut
     wind_cfg = load_wind_config(wind)
     field_ = steady_wind(wind_cfg)
     fmap = compute_map(plant, aero, field_, resolution_m=resolution,
-                       band_mps=DEFAULT_BAND_MPS if band is None else band, **slice_for(wind_cfg, field_))
+                       band_mps=DEFAULT_BAND_MPS if band is None else band, plant_model=plant_model,
+                       **slice_for(wind_cfg, field_))
     speed = f", U0 {wind_cfg.ojf_ramp.speed_mps:g} m/s" if wind_cfg.type == "ojf_ramp" else ""
     try:
         draw_map(fmap, out_png, title=f"{plant.name} in {Path(str(wind)).stem}{speed}: white = zero-throttle hover")
@@ -47,6 +49,10 @@ def run_map(aircraft: str, wind: str, out_png: Path, band: float | None, resolut
         return 0
     out.print(f"feasible region: along the axis {s['along_min_m']:.2f} .. {s['along_max_m']:.2f} m, height "
               f"{s['height_min_m']:.2f} .. {s['height_max_m']:.2f} m above the floor")
+    if "elevator_trim_min_rad" in s:
+        out.print(f"6-DOF: elevator trim over the feasible region {math.degrees(s['elevator_trim_min_rad']):+.1f} .. "
+                  f"{math.degrees(s['elevator_trim_max_rad']):+.1f} deg (throw +-"
+                  f"{math.degrees(plant.sixdof.max_deflection_rad[1]):.0f} deg; beyond it the map is grey)")
     stations = s["stations"]
     keys = sorted(stations)
     step = max(len(keys) // 8, 1)
@@ -61,7 +67,7 @@ def _sweep_values(args: argparse.Namespace) -> dict[str, Any]:
     values: dict[str, Any] = {}
     for key, attr in (("aircraft", "aircraft"), ("plant", "plant"), ("wind", "wind"), ("presets", "presets"),
                       ("axes", "axes"), ("references", "refs"), ("duration_s", "duration"), ("seed", "seed"),
-                      ("initial", "initial"), ("log_references", "log_refs")):
+                      ("initial", "initial"), ("log_references", "log_refs"), ("sim.plant_model", "plant_model")):
         v = getattr(args, attr, None)
         if v is not None:
             values[key] = v
@@ -212,7 +218,8 @@ def run_sitl(args, out: Console) -> int:
     from .autopilot.config import load_sitl_config
     from .autopilot.server import SitlServer
     overrides: dict[str, Any] = {}
-    for key, value in (("flavour", args.flavour), ("link.companion_port", args.port), ("link.gcs_port", args.gcs_port),
+    for key, value in (("flavour", args.flavour), ("plant_model", args.plant_model),
+                       ("link.companion_port", args.port), ("link.gcs_port", args.gcs_port),
                        ("link.companion_transport", "pty" if args.serial else None),
                        ("link.bind_host", args.bind), ("faults.loss_pct", args.loss), ("faults.latency_ms", args.latency),
                        ("faults.jitter_ms", args.jitter), ("faults.nan_pct", args.nan)):

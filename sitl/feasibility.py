@@ -5,6 +5,10 @@ in excess of its zero-throttle sink rate (``plant.trim.excess_updraft``): white 
 hovering is possible (|excess| within ``band_mps``), red where there is too much updraft, blue where
 there is too little (hovering needs throttle), grey where nothing can be flown (outside the jet, in
 the wake, or where no AoA below stall carries the weight).
+
+The map is the steady state, which both plants share by construction (``plant.rigid_body``); for the
+6-DOF plant it also needs the elevator to trim the pitching moment at the zero-throttle AoA within its
+throw: where it cannot, the point is grey too, and the map keeps the trim deflection.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import numpy as np
 
 from .plant.aero import PlantAero
 from .plant.config import PlantConfig
-from .plant.trim import excess_updraft
+from .plant.trim import excess_updraft, zero_throttle_aoa
 
 DEFAULT_BAND_MPS = 0.1   # +-0.1 m/s of updraft ~ 3 % of the Eclipson's throttle at 10.5 m/s
 
@@ -29,6 +33,7 @@ class FeasibilityMap:
     x_ned: np.ndarray          # NED coordinates of the slice points, same shape as excess
     y_ned: np.ndarray
     z_ned: np.ndarray
+    elevator_trim_rad: np.ndarray | None = None   # 6-DOF: zero-throttle trim deflection, NaN where not flyable
 
     @property
     def feasible(self) -> np.ndarray:
@@ -54,12 +59,15 @@ class FeasibilityMap:
                     stations[float(self.along_m[j])] = (float(self.height_m[rows.min()]),
                                                         float(self.height_m[rows.max()]))
             out["stations"] = stations
+            if self.elevator_trim_rad is not None:
+                de = self.elevator_trim_rad[f]
+                out.update(elevator_trim_min_rad=float(de.min()), elevator_trim_max_rad=float(de.max()))
         return out
 
 
 def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: float = 0.0,
                 line_point_ned=(0.0, 0.0, 0.0), along=(-2.5, 2.5), height=(0.05, 4.5), resolution_m: float = 0.05,
-                band_mps: float = DEFAULT_BAND_MPS) -> FeasibilityMap:
+                band_mps: float = DEFAULT_BAND_MPS, plant_model: str = "point_mass") -> FeasibilityMap:
     """Excess updraft on the vertical slice along the jet axis through ``line_point_ned``.
 
     ``along`` is the NED position projected on the axis direction (x for a jet from the north) and
@@ -76,7 +84,15 @@ def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: flo
     excess = excess_updraft(plant, aero, (wn, we, wd)).reshape(A.shape)
     inside = np.asarray(wind.inside(x.ravel(), y.ravel(), z.ravel())).reshape(A.shape)
     excess = np.where(inside, excess, np.nan)
-    return FeasibilityMap(a, h, excess, band_mps, x, y, z)
+    elevator = None
+    if plant_model == "sixdof":
+        from .plant.rigid_body import elevator_trim
+        alpha, _ = zero_throttle_aoa(plant, aero, (wn, we, wd))
+        elevator = elevator_trim(plant.sixdof, alpha.reshape(A.shape))
+        untrimmable = np.abs(elevator) > plant.sixdof.max_deflection_rad[1]
+        excess = np.where(untrimmable, np.nan, excess)
+        elevator = np.where(np.isfinite(excess), elevator, np.nan)
+    return FeasibilityMap(a, h, excess, band_mps, x, y, z, elevator)
 
 
 def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), references=()) -> None:

@@ -8,7 +8,7 @@ geometry:
   wing_area_m2: 0.18
   span_m: 1.10
   chord_m: 0.164
-  inertia_kgm2: [0.0130, 0.0115, 0.0233]   # MAVLab's JSBSim model (for the 6-DOF plant)
+  inertia_kgm2: [0.0130, 0.0115, 0.0233]   # MAVLab's JSBSim model (6-DOF plant)
 
 aero:
   polar: naca1410                # NeuralFoil section data, Re 150k (10.5 m/s x 0.164 m is Re 1.2e5)
@@ -38,6 +38,43 @@ inner_loop:
   pitch_max_deg: 15
   heading_disturbance_deg: 0.0
   heading_disturbance_time_s: 3.0
+
+sixdof:                          # stability axes; rates as p b/2V, q c/2V, r b/2V. Sources and reasoning of
+                                 # every value: docs/sixdof_derivatives.md §2 (no tail geometry is published:
+                                 # the tail-driven ones rest on assumed tail volumes)
+  inertia_xz_kgm2: 0.0           # JSBSim model
+  CL_q: 3.0
+  Cm_0: 0.04                     # chosen for a near-zero elevator trim at the hover AoA
+  Cm_alpha: -0.50                # static margin 0.10 c (assumed)
+  Cm_q: -10.0
+  Cm_alphadot: -4.0
+  Cl_beta: -0.07                 # 3 deg effective dihedral (assumed) + fin
+  Cl_p: -0.50
+  Cl_r_0: 0.013
+  Cl_r_per_CL: 0.25
+  Cn_beta: 0.065                 # fin minus fuselage
+  Cn_p_per_CL: -0.125
+  Cn_r: -0.09
+  CY_r: 0.18
+  CL_de: 0.27
+  Cm_de: -0.80                   # theory -0.81, MAVLab's INDI effectiveness -0.78
+  Cl_da: 0.25                    # theory 0.32, INDI 0.21
+  Cn_da_per_CL: -0.05
+  CY_dr: 0.10
+  Cl_dr: 0.007
+  Cn_dr: -0.06                   # theory -0.046, INDI -0.10
+  max_deflection_deg: [20, 20, 25]
+  servo_time_constant_s: 0.0185  # ACT_FREQ 53.94 rad/s
+  servo_rate_limit_dps: 300
+
+attitude_loop:                   # the emulated PX4 fw_att_control + fw_rate_control (docs/sixdof_derivatives.md §5)
+  yaw_mode: coordinated          # PX4; heading_hold (like the original's INDI) or rudder_mix (ArduPlane default)
+  roll_time_constant_s: 0.2      # FW_R_TC: PX4's minimum (default 0.4), nearest the original's INDI loop
+  pitch_time_constant_s: 0.2     # FW_P_TC
+  roll_rate_gains: [0.05, 0.1, 0.30]    # FW_RR_P, _I, _FF (FF from Cl_p, Cl_da at 10.5 m/s)
+  pitch_rate_gains: [0.08, 0.1, 0.50]   # FW_PR_P, _I, _FF
+  yaw_rate_gains: [0.05, 0.1, 0.21]     # FW_YR_P, _I, _FF
+  airspeed_trim_mps: 10.5        # FW_AIRSPD_TRIM = the tunnel speed
 
 sensors:
   mocap_position_noise_m: 0.0005

@@ -74,6 +74,11 @@ class SitlConfig:
     start_ned_m: tuple[float, float, float] = param((1.1, 0.0, -2.8), "where the aircraft starts, hovering in "
                                                     "trim, held by the autopilot", "m")
     plant_rate_hz: float = param(300.0, "plant integration rate", "Hz", min=250.0, max=2000.0)
+    plant_model: str = param("point_mass", "the simulated aircraft: point mass with an attitude response, or the "
+                             "6-DOF rigid body flown by an emulated autopilot", choices=("point_mass", "sixdof"))
+    yaw_mode: str = param("", "6-DOF: how the emulated autopilot flies yaw (default: the flavour's own: PX4 turn "
+                          "coordination, ArduPlane rudder mix; or heading_hold)",
+                          choices=("", "coordinated", "heading_hold", "rudder_mix"))
     setpoint_timeout_s: float = param(0.0, "override of the flavour's setpoint-loss timeout (0: the flavour's: "
                                       "PX4 COM_OF_LOSS_T 1 s, ArduPlane 3 s)", "s", min=0.0, max=60.0)
     start_mode: str = param("", "mode at start (default: the flavour's hold/loiter mode)")

@@ -20,7 +20,7 @@ import selectors
 import socket
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -64,6 +64,12 @@ class _Port:
     slave_fd: int | None = None
 
 
+# How each autopilot flies yaw in fixed-wing attitude control when the 6-DOF plant is simulated:
+# PX4 coordinates the turn (the setpoint's yaw is not flown); ArduPlane by default only mixes
+# rudder with aileron (KFF_RDDRMIX, YAW2SRV_DAMP 0).
+FLAVOUR_YAW_MODES = {"px4": "coordinated", "ardupilot": "rudder_mix"}
+
+
 class SitlServer:
     def __init__(self, cfg: SitlConfig, log: Callable[[str], None] | None = None, truth_log=None):
         """``truth_log``: a ``flightlog.FlightLog`` that receives the simulator's truth at 50 Hz."""
@@ -72,9 +78,12 @@ class SitlServer:
         aircraft = load_aircraft_config(cfg.aircraft)
         plant_name = cfg.plant or cfg.aircraft
         plant = load_plant_config(plant_name)
+        yaw_mode = cfg.yaw_mode or FLAVOUR_YAW_MODES[cfg.flavour]
+        plant = replace(plant, attitude_loop=replace(plant.attitude_loop, yaw_mode=yaw_mode))
         field_ = steady_wind(load_wind_config(cfg.wind))
         self.vehicle = SimVehicle(self.flavour, aircraft, plant, plant_aero(plant, plant_name), field_,
-                                  cfg.start_ned_m, cfg.plant_rate_hz, cfg.setpoint_timeout_s, cfg.seed)
+                                  cfg.start_ned_m, cfg.plant_rate_hz, cfg.setpoint_timeout_s, cfg.seed,
+                                  plant_model=cfg.plant_model)
         if cfg.start_mode:
             if cfg.start_mode not in self.flavour.modes:
                 raise ValueError(f"start_mode {cfg.start_mode!r} is not a {self.flavour.name} mode "

@@ -20,9 +20,10 @@ from saos_companion.control.frames import quat_from_zyx, zxy_from_quat, zyx_from
 from saos_companion.control.backend import SCALAR
 from saos_companion.control.indi import ControllerInput, Reference, SaosController
 
+from ..plant import build_plant
 from ..plant.aero import PlantAero
 from ..plant.config import PlantConfig
-from ..plant.point_mass import PlantState, PointMassPlant
+from ..plant.point_mass import PlantState
 from ..plant.trim import hover_trim
 from ..sensors import Sensors
 from saos_companion.runtime.flavours import Flavour
@@ -64,6 +65,7 @@ class SimVehicle:
     plant_rate_hz: float = 300.0
     setpoint_timeout_s: float = 0.0
     seed: int = 0
+    plant_model: str = "point_mass"
     events: list[VehicleEvent] = field(default_factory=list)
 
     def __post_init__(self):
@@ -72,7 +74,8 @@ class SimVehicle:
         s = PlantState.zeros(1)
         s.x, s.y, s.z = x, y, z
         s.pitch, s.yaw, s.thrust_n = trim.pitch_rad.copy(), trim.yaw_rad.copy(), trim.thrust_n.copy()
-        self.plant = PointMassPlant(self.plant_cfg, self.aero, s)
+        self.plant = build_plant(self.plant_model, self.plant_cfg, self.aero, s,
+                                 self.wind.components(0.0, s.x, s.y, s.z))
         self.dt = 1.0 / self.plant_rate_hz
         self.sensors = Sensors(self.plant_cfg.sensors, 1, self.plant_rate_hz, self.aircraft.controller.gravity_mps2,
                                seed=self.seed)

@@ -10,17 +10,14 @@ with the controller's attitude command (ZXY Euler angles) and throttle:
 
 from __future__ import annotations
 
-from .aero import PlantAero
-from .config import PlantConfig
-from .point_mass import PlantState, PointMassPlant
-
-PLANT_MODELS = ("point_mass", "sixdof")
+PLANT_MODELS = ("point_mass", "sixdof")     # light on purpose: the CLI imports it to build its parser
 
 
-def build_plant(model: str, cfg: PlantConfig, aero: PlantAero, state: PlantState, wind_at_start):
+def build_plant(model: str, cfg, aero, state, wind_at_start):
     """The plant ``model`` for N aircraft starting in ``state`` (the 6-DOF one trims its elevator
     and the autopilot's trim for ``wind_at_start``, the NED wind at each start)."""
     if model == "point_mass":
+        from .point_mass import PointMassPlant
         return PointMassPlant(cfg, aero, state)
     if model == "sixdof":
         from .rigid_body import SixDofPlant

@@ -38,7 +38,7 @@ class AttitudeLoop:
         self.trim = np.zeros((3, n))
         self.gains = np.array([params.roll_rate_gains, params.pitch_rate_gains, params.yaw_rate_gains])  # (3, PIF)
         self.imax = np.array(params.integrator_limits)[:, None]
-        self.rate_max = np.array([params.roll_rate_max_rps, params.pitch_rate_max_rps, params.yaw_rate_max_rps])[:, None]
+        self.rate_max = np.array([params.roll_rate_max_radps, params.pitch_rate_max_radps, params.yaw_rate_max_radps])[:, None]
         self.rate_sp = np.zeros((3, n))
 
     def rate_setpoints(self, roll_cmd, pitch_cmd, yaw_cmd, attitude_zyx, airspeed, heading_offset=None):

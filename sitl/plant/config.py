@@ -131,7 +131,7 @@ class SixDofParams:
         min=0.0, max=1.0, min_exclusive=True)
     servo_time_constant_s: float = param(0.0185, "first-order servo lag (ACT_FREQ 53.94 rad/s)", "s", min=0.0,
                                          min_exclusive=True, max=1.0)
-    servo_rate_limit_rps: float = param(300.0 * DEG, "servo slew limit", "rad/s", deg=True, min=0.0,
+    servo_rate_limit_radps: float = param(300.0 * DEG, "servo slew limit", "rad/s", deg=True, min=0.0,
                                         min_exclusive=True)
     # Not a derivative but a disturbance: the "heading disturbance" of ``inner_loop`` acts on the 6-DOF
     # as a slow random yaw moment that weathervanes it by that angle (Cn_beta x angle).
@@ -153,10 +153,10 @@ class AttitudeLoopParams:
     pitch_time_constant_s: float = param(0.2, "FW_P_TC", "s", min=0.02, max=2.0)
     heading_time_constant_s: float = param(0.5, "heading hold: yaw error / this = yaw-rate setpoint", "s",
                                            min=0.02, max=10.0)
-    roll_rate_max_rps: float = param(70.0 * DEG, "FW_R_RMAX", "rad/s", deg=True, min=0.0, min_exclusive=True)
-    pitch_rate_max_rps: float = param(60.0 * DEG, "FW_P_RMAX_POS/NEG", "rad/s", deg=True, min=0.0,
+    roll_rate_max_radps: float = param(70.0 * DEG, "FW_R_RMAX", "rad/s", deg=True, min=0.0, min_exclusive=True)
+    pitch_rate_max_radps: float = param(60.0 * DEG, "FW_P_RMAX_POS/NEG", "rad/s", deg=True, min=0.0,
                                       min_exclusive=True)
-    yaw_rate_max_rps: float = param(50.0 * DEG, "FW_Y_RMAX", "rad/s", deg=True, min=0.0, min_exclusive=True)
+    yaw_rate_max_radps: float = param(50.0 * DEG, "FW_Y_RMAX", "rad/s", deg=True, min=0.0, min_exclusive=True)
     roll_rate_gains: tuple[float, float, float] = param((0.05, 0.1, 0.30), "FW_RR_P, _I, _FF", "1/(rad/s)",
                                                         min=0.0)
     pitch_rate_gains: tuple[float, float, float] = param((0.08, 0.1, 0.50), "FW_PR_P, _I, _FF", "1/(rad/s)",

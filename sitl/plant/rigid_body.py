@@ -30,11 +30,16 @@ from saos_companion.control.frames import quat_from_zxy, zxy_from_quat, zyx_from
 
 from .aero import PlantAero
 from .attitude_loop import AttitudeLoop
-from .config import PlantConfig
+from .config import PlantConfig, SixDofParams
 from .point_mass import GRAVITY_MPS2, Outputs, PlantState
 
 MIN_RATE_SPEED_MPS = 1.0      # the dimensionless rates p b/2V... are taken at no less than this airspeed
 SLOPE_PROBE_RAD = 0.01        # half-width of the central difference of the polar's lift slope
+
+
+def elevator_trim(d: SixDofParams, alpha):
+    """The deflection that zeroes the pitching moment at ``alpha`` with q = 0 [rad]."""
+    return -(d.Cm_0 + d.Cm_alpha * alpha) / d.Cm_de
 
 
 @dataclass
@@ -104,15 +109,11 @@ class SixDofPlant:
 
     # --- trim ----------------------------------------------------------------------------------
 
-    def elevator_trim(self, alpha: np.ndarray) -> np.ndarray:
-        """The deflection that zeroes the pitching moment at ``alpha`` with q = 0 [rad]."""
-        return -(self.d.Cm_0 + self.d.Cm_alpha * alpha) / self.d.Cm_de
-
     def trim_to(self, wind) -> None:
         """Surfaces and the autopilot's trims set for the current state in ``wind`` (a trimmed aircraft)."""
         s = self.state
         flow = self._flow(s, wind)
-        s.elevator = self.elevator_trim(flow.alpha)
+        s.elevator = elevator_trim(self.d, flow.alpha)
         s.aileron = np.zeros_like(s.x)
         s.rudder = np.zeros_like(s.x)
         self.autopilot.trim[1] = -s.elevator / self.throw[1]
@@ -154,7 +155,7 @@ class SixDofPlant:
         ca, sa = np.cos(alpha), np.sin(alpha)
         p_s, r_s = p * ca + r * sa, r * ca - p * sa          # stability-axis rates
         q_hat = q * c2v
-        cl = cl_polar + d.CL_q * q_hat + d.CL_de * (s.elevator - self.elevator_trim(alpha))
+        cl = cl_polar + d.CL_q * q_hat + d.CL_de * (s.elevator - elevator_trim(d, alpha))
         cy = self.aero.side_force_per_rad * beta + d.CY_r * r_s * b2v + d.CY_dr * s.rudder
         qv2 = self.q_coeff * speed2            # dynamic pressure x S / m
         yb = (rot[0][1], rot[1][1], rot[2][1])
@@ -217,7 +218,7 @@ class SixDofPlant:
         target = np.stack([u[0], -u[1], -u[2]]) * self.throw
         current = np.stack([s.aileron, s.elevator, s.rudder])
         lag = 1.0 - math.exp(-dt / self.d.servo_time_constant_s)
-        slew = self.d.servo_rate_limit_rps * dt
+        slew = self.d.servo_rate_limit_radps * dt
         surfaces = current + np.clip(lag * (target - current), -slew, slew)
 
         new = {}

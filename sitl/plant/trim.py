@@ -106,8 +106,8 @@ def hover_trim(cfg: PlantConfig, aero: PlantAero, wind) -> Trim:
     return Trim(alpha - gamma, yaw, thrust * bal.mass, alpha, feasible, balanced)
 
 
-def excess_updraft(cfg: PlantConfig, aero: PlantAero, wind) -> np.ndarray:
-    """Updraft beyond the zero-throttle sink rate [m/s], NaN where the aircraft cannot be carried."""
+def zero_throttle_aoa(cfg: PlantConfig, aero: PlantAero, wind) -> tuple[np.ndarray, np.ndarray]:
+    """(AoA at which zero-throttle lift carries the weight [rad], where that AoA is below stall)."""
     speed2, gamma, _ = _flow(wind)
     bal = _Balance(cfg, aero)
     zero = np.zeros(speed2.shape)
@@ -116,7 +116,14 @@ def excess_updraft(cfg: PlantConfig, aero: PlantAero, wind) -> np.ndarray:
         return bal.across(alpha, speed2, gamma, zero)
 
     alpha = _bisect(f, ALPHA_LOW_RAD, aero.alpha_stall_rad, speed2.size).reshape(speed2.shape)
-    carried = f(np.full(speed2.shape, aero.alpha_stall_rad)) >= 0.0
+    return alpha, f(np.full(speed2.shape, aero.alpha_stall_rad)) >= 0.0
+
+
+def excess_updraft(cfg: PlantConfig, aero: PlantAero, wind) -> np.ndarray:
+    """Updraft beyond the zero-throttle sink rate [m/s], NaN where the aircraft cannot be carried."""
+    speed2, gamma, _ = _flow(wind)
+    bal = _Balance(cfg, aero)
+    alpha, carried = zero_throttle_aoa(cfg, aero, wind)
     _, cd = aero.coefficients(alpha)
     drag = (bal.q_coeff * cd + bal.prop_coeff) * speed2
     excess = np.sqrt(speed2) * (np.sin(gamma) - drag / GRAVITY_MPS2)
