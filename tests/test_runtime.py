@@ -85,13 +85,18 @@ def engaged(f):
     return f.comp.supervisor.state == State.ENGAGED
 
 
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-def test_companion_engages_and_holds_the_reference(flights, flavour):
-    f = flights(flavour)
+@pytest.mark.parametrize("flavour, plant_model", [("px4", "point_mass"), ("ardupilot", "point_mass"),
+                                                  ("px4", "sixdof"), ("ardupilot", "sixdof")])
+def test_companion_engages_and_holds_the_reference(flights, flavour, plant_model):
+    f = flights(flavour, sitl={"plant_model": plant_model})
     assert f.wait_for(lambda: engaged(f), 6.0), f.comp.events
     assert f.sitl.vehicle.mode == f.sitl.flavour.accepting_mode and f.sitl.vehicle.flying_setpoint
+    if plant_model == "sixdof":     # the rigid body flown by the flavour's own yaw logic
+        assert f.sitl.vehicle.plant.autopilot.p.yaw_mode == ("coordinated" if flavour == "px4" else "rudder_mix")
     time.sleep(6.0)
-    assert engaged(f) and f.error_m() < 0.1
+    # the 6-DOF's PX4-like pitch loop lags the command by ~0.1 deg, and at zero throttle that drifts it
+    # along the arc by a few cm/s (docs/fidelity.md): here the test is that the MAVLink path flies it
+    assert engaged(f) and f.error_m() < (0.1 if plant_model == "point_mass" else 0.3)
     assert f.sitl.vehicle.setpoints_accepted > 400
     assert f.comp.link.stats.bad_data == 0 and not f.comp.telemetry.rejected
     assert f.comp.link.stats.sequence_gaps == 0                      # loopback loses nothing

@@ -76,6 +76,7 @@ class SimVehicle:
         s.pitch, s.yaw, s.thrust_n = trim.pitch_rad.copy(), trim.yaw_rad.copy(), trim.thrust_n.copy()
         self.plant = build_plant(self.plant_model, self.plant_cfg, self.aero, s,
                                  self.wind.components(0.0, s.x, s.y, s.z))
+        s = self.plant.state          # the 6-DOF plant holds its own (extended) state
         self.dt = 1.0 / self.plant_rate_hz
         self.sensors = Sensors(self.plant_cfg.sensors, 1, self.plant_rate_hz, self.aircraft.controller.gravity_mps2,
                                seed=self.seed)

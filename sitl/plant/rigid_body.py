@@ -34,7 +34,6 @@ from .config import PlantConfig, SixDofParams
 from .point_mass import GRAVITY_MPS2, Outputs, PlantState
 
 MIN_RATE_SPEED_MPS = 1.0      # the dimensionless rates p b/2V... are taken at no less than this airspeed
-SLOPE_PROBE_RAD = 0.01        # half-width of the central difference of the polar's lift slope
 
 
 def elevator_trim(d: SixDofParams, alpha):
@@ -73,7 +72,6 @@ class _Flow:
     speed: np.ndarray
     alpha: np.ndarray
     beta: np.ndarray
-    cl: np.ndarray
 
 
 class SixDofPlant:
@@ -97,9 +95,7 @@ class SixDofPlant:
             raise ConfigError([f"plant {cfg.name}: geometry.inertia_kgm2 and sixdof.inertia_xz_kgm2 do not form a "
                                "positive-definite inertia (the 6-DOF plant needs Ixx, Iyy, Izz > 0, Ixx Izz > Ixz^2)"])
         self.throw = np.array(d.max_deflection_rad)[:, None]
-        cl_hi, _ = aero.coefficients(np.array([SLOPE_PROBE_RAD]))
-        cl_lo, _ = aero.coefficients(np.array([-SLOPE_PROBE_RAD]))
-        self.linear_slope = float((cl_hi - cl_lo)[0] / (2 * SLOPE_PROBE_RAD))
+        self.linear_slope = float(aero.coefficients_and_lift_slope(np.zeros(1))[2][0])   # attached-flow slope
         self.state = state if isinstance(state, SixDofState) else SixDofState.from_point_mass(state)
         n = len(self.state.x)
         self.autopilot = AttitudeLoop(cfg.attitude_loop, cfg.inner_loop, n)
@@ -137,9 +133,8 @@ class SixDofPlant:
         speed = np.sqrt(u * u + v * v + w * w)
         alpha = np.arctan2(w, u)
         beta = np.arcsin(np.clip(v / np.maximum(speed, 1e-6), -1.0, 1.0))
-        cl, _ = self.aero.coefficients(alpha)
         self._va = (van, vae, vad)
-        return _Flow(rot, speed, alpha, beta, cl)
+        return _Flow(rot, speed, alpha, beta)
 
     def accelerations(self, s: SixDofState, wind) -> Outputs:
         """Kinematic NED acceleration, specific force, air data, and (kept) the angular acceleration."""
@@ -148,7 +143,7 @@ class SixDofPlant:
         rot, speed, alpha, beta = flow.rot, flow.speed, flow.alpha, flow.beta
         van, vae, vad = self._va
         speed2 = speed * speed
-        cl_polar, cd = self.aero.coefficients(alpha)
+        cl_polar, cd, lift_slope = self.aero.coefficients_and_lift_slope(alpha)
         p, q, r = s.roll_rate, s.pitch_rate, s.yaw_rate
         rate_speed = np.maximum(speed, MIN_RATE_SPEED_MPS)
         b2v, c2v = self.span / (2 * rate_speed), self.chord / (2 * rate_speed)
@@ -180,9 +175,7 @@ class SixDofPlant:
         out.fz = rot[0][2] * fn + rot[1][2] * fe + rot[2][2] * fd
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         # moments: dimensionless in stability axes, then body axes
-        slope_hi, _ = self.aero.coefficients(alpha + SLOPE_PROBE_RAD)
-        slope_lo, _ = self.aero.coefficients(alpha - SLOPE_PROBE_RAD)
-        damping_scale = np.clip((slope_hi - slope_lo) / (2 * SLOPE_PROBE_RAD * self.linear_slope), -0.5, 1.0)
+        damping_scale = np.clip(lift_slope / self.linear_slope, -0.5, 1.0)   # roll damping collapses at stall
         cl_roll = (d.Cl_beta * beta + d.Cl_p * damping_scale * p_s * b2v + (d.Cl_r_0 + d.Cl_r_per_CL * cl_polar)
                    * r_s * b2v + d.Cl_da * s.aileron + d.Cl_dr * s.rudder)
         cn_yaw = (d.Cn_beta * beta + d.Cn_p_per_CL * cl_polar * p_s * b2v + d.Cn_r * r_s * b2v

@@ -1,0 +1,124 @@
+"""The fidelity study (docs/fidelity.md): does the verdict on the switch hold on the 6-DOF plant?
+
+Every case varies one thing against the default — a realism knob of the simulator or a research
+option of the control core — and flies the paper's six presets (both reduced variants of the
+switching ones) on both plants, at the same seeded references and starts. References are drawn per
+case from that case's own zero-throttle region (a knob such as the propeller's drag moves it), so
+within a case every preset and both plants are a paired comparison; across cases they are not.
+
+    python -m sitl.fidelity_study --refs 200 --duration 100 --workers 2 --out fidelity
+
+writes ``rows.csv`` (one row per case x plant x preset/variant) and prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+CASES: list[tuple[str, dict[str, Any]]] = [
+    ("default", {}),
+    ("heading disturbance 4 deg", {"plant.inner_loop.heading_disturbance_deg": 4.0}),
+    ("tunnel axis rotated 5 deg", {"wind.ojf_ramp.axis_heading_deg": 5.0}),
+    ("turbulence 2 %", {"wind.turbulence.intensity": 0.02}),
+    ("sensor latency +30 ms", {"plant.sensors.mocap_latency_s": 0.04, "plant.sensors.imu_latency_s": 0.034,
+                               "plant.sensors.air_data_latency_s": 0.04}),
+    ("sensor noise x5", {"plant.sensors.mocap_position_noise_m": 0.0025, "plant.sensors.velocity_noise_mps": 0.05,
+                         "plant.sensors.attitude_noise_deg": 0.5, "plant.sensors.imu_accel_noise_mps2": 0.25,
+                         "plant.sensors.airspeed_noise_mps": 0.5, "plant.sensors.aoa_noise_deg": 3.0}),
+    ("no propeller drag", {"plant.propulsion.propeller_drag_coefficient": 0.0}),
+    ("allocation frame: heading", {"aircraft.controller.research.allocation_frame": "heading"}),
+    ("original's behaviours", {"aircraft.controller.research.anchor_thrust_bounds": True,
+                               "aircraft.controller.research.anchor_active_set": True,
+                               "aircraft.controller.research.anchor_thrust_from_pitch": True,
+                               "aircraft.controller.research.anchor_unit_mass": True}),
+]
+PLANTS = ("point_mass", "sixdof")
+COLUMNS = ("case", "plant", "preset", "variant", "runs", "converged_pct", "diverged_pct", "diverged_std",
+           "diverged_stall", "diverged_left", "mean_std_m", "mean_throttle_pct", "rms_roll_deg", "rms_lateral_mm",
+           "reduced_pct", "offset_along_cm", "offset_across_cm", "offset_up_cm", "wall_s")
+
+
+def run_case(name: str, values: dict[str, Any], sweep_values: dict[str, Any]) -> list[dict[str, Any]]:
+    """Both plants x every preset for one case; one dict per row of the tables."""
+    from .report import summarise
+    from .sweep import load_sweep_params, resolve_settings, run_sweep
+    scoped = [(k, [v]) for k, v in values.items()]
+    base = load_sweep_params(sweep_values)
+    settings = resolve_settings(base, scoped + [("sweep.sim.plant_model", list(PLANTS))], sweep_values)
+    result = run_sweep(settings)
+    rows = []
+    for sr in result.settings:
+        plant = sr.setting.sweep.sim.plant_model
+        for row in summarise(sr):
+            rows.append({**row, "case": name, "plant": plant, "wall_s": sr.wall_s})
+    return rows
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+
+def print_tables(rows: list[dict[str, Any]], out=sys.stdout) -> None:
+    """One markdown table per case: the presets down, both plants side by side."""
+    for case in dict.fromkeys(r["case"] for r in rows):
+        out.write(f"\n### {case}\n\n| configuration | plant | conv. | div. (std/stall/left) | RMS roll | RMS lateral | "
+                  "|offset| along/across/up | reduced alloc. |\n|---|---|---|---|---|---|---|---|\n")
+        for r in (r for r in rows if r["case"] == case):
+            label = r["preset"] + (f" ({r['variant']})" if r["variant"] != "-" else "")
+            out.write(f"| {label} | {r['plant']} | {r['converged_pct']:.0f} % | {r['diverged_pct']:.0f} % "
+                      f"({r['diverged_std']}/{r['diverged_stall']}/{r['diverged_left']}) | {r['rms_roll_deg']:.2f} deg | "
+                      f"{r['rms_lateral_mm']:.1f} mm | {r['offset_along_cm']:.1f}/{r['offset_across_cm']:.1f}/"
+                      f"{r['offset_up_cm']:.1f} cm | {r['reduced_pct']:.0f} % |\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sitl.fidelity_study", description=__doc__.split("\n")[0])
+    parser.add_argument("--refs", type=int, default=200, help="references per case (default %(default)s)")
+    parser.add_argument("--duration", type=float, default=100.0, help="seconds per run (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--aircraft", default="eclipson_c")
+    parser.add_argument("--cases", default="", help="comma-separated case numbers (default: all); 0 = default")
+    parser.add_argument("--workers", type=int, default=1, help="cases flown in parallel processes")
+    parser.add_argument("--out", default="fidelity", help="output folder (default %(default)s)")
+    args = parser.parse_args(argv)
+    from saos_companion.params import ConfigError
+    try:
+        picked = [int(c) for c in args.cases.split(",") if c.strip()] or list(range(len(CASES)))
+        if any(not 0 <= i < len(CASES) for i in picked):
+            raise ValueError
+    except ValueError:
+        print(f"--cases {args.cases}: expected numbers 0..{len(CASES) - 1}", file=sys.stderr)
+        return 2
+    sweep_values = {"references": args.refs, "duration_s": args.duration, "seed": args.seed, "axes": "both",
+                    "aircraft": args.aircraft}
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+    try:
+        with ProcessPoolExecutor(max_workers=max(args.workers, 1)) as pool:
+            futures = [(i, pool.submit(run_case, *CASES[i], sweep_values)) for i in picked]
+            for i, fut in futures:
+                rows.extend(fut.result())
+                print(f"[{time.perf_counter() - t0:6.0f} s] case {i} ({CASES[i][0]}) done", file=sys.stderr, flush=True)
+    except ConfigError as exc:
+        print("\n".join(exc.messages), file=sys.stderr)
+        return 2
+    with (out_dir / "rows.csv").open("w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _fmt(r[k]) for k in COLUMNS})
+    print_tables(rows)
+    print(f"\nwrote {out_dir / 'rows.csv'} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
