@@ -90,7 +90,8 @@ def print_tables(result, out: Console) -> None:
     from .report import group_label, summarise
     for sr in result.settings:
         sw = sr.setting.sweep
-        table = Table(title=f"{sr.setting.aircraft.airframe.name} - {sr.refs.shape[1]} references x "
+        plant = "6-DOF plant" if sw.sim.plant_model == "sixdof" else "point-mass plant"
+        table = Table(title=f"{sr.setting.aircraft.airframe.name}, {plant} - {sr.refs.shape[1]} references x "
                             f"{sw.duration_s:g} s, start {sw.initial} - {sr.setting.label}")
         for col in ("configuration", "conv. rate", "div. rate", "div: std/stall/left", "mean STD [m]",
                     "mean throttle", "RMS roll", "RMS lateral", "reduced alloc.", "|offset| along/across/up"):

@@ -79,6 +79,7 @@ def write_summary_json(result: SweepResult, path: Path, extra: dict[str, Any] | 
         doc["settings"].append({
             "label": sr.setting.label, "values": sr.setting.values, "wall_s": sr.wall_s,
             "references": sr.refs.shape[1], "duration_s": sr.setting.sweep.duration_s,
+            "plant_model": sr.setting.sweep.sim.plant_model,
             "rows": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
                      for row in summarise(sr)],
             "window_std_mean_m": {group_label(g.preset, g.variant): _window_means(sr, g, "window_std_m")

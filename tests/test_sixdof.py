@@ -197,3 +197,45 @@ def test_bad_inertia_is_one_clear_error():
     trim = hover_trim(cfg, aero, UniformWind(-10.5).components(0, np.zeros(1), np.zeros(1), np.zeros(1)))
     with pytest.raises(ConfigError, match="positive-definite"):
         build_plant("sixdof", cfg, aero, initial_state(trim, np.zeros((3, 1))), UniformWind(-10.5).components(0, 0, 0, 0))
+
+
+def test_sweep_cli_flies_the_6dof_plant_and_says_so(tmp_path, capsys):
+    import json
+    from saos_companion.cli import main
+    assert main(["sweep", "--refs", "3", "--duration", "8", "--presets", "BASE,SAOS", "--plant-model", "sixdof",
+                 "--out", str(tmp_path), "--no-plots"]) == 0
+    assert "6-DOF plant" in capsys.readouterr().out
+    doc = json.loads((tmp_path / "summary.json").read_text())
+    assert doc["settings"][0]["plant_model"] == "sixdof"
+    with pytest.raises(SystemExit) as exit_:
+        main(["sweep", "--plant-model", "rigid"])
+    assert exit_.value.code == 2 and "invalid choice: 'rigid'" in capsys.readouterr().err
+
+
+def test_the_6dof_map_is_the_point_mass_map_where_the_elevator_can_trim(capsys):
+    from sitl.feasibility import compute_map, slice_for
+    wind_cfg = load_wind_config("ojf_ramp")
+    field_ = steady_wind(wind_cfg)
+    cut = slice_for(wind_cfg, field_)
+    cfg = load_plant_config("eclipson_c")
+    aero = plant_aero(cfg, "eclipson_c")
+    point = compute_map(cfg, aero, field_, resolution_m=0.1, **cut)
+    six = compute_map(cfg, aero, field_, resolution_m=0.1, plant_model="sixdof", **cut)
+    np.testing.assert_array_equal(six.feasible, point.feasible)       # the bundled throws trim everywhere
+    de = six.elevator_trim_rad[six.feasible]
+    assert np.all(np.abs(de) < cfg.sixdof.max_deflection_rad[1]) and np.ptp(de) > 0.0
+    # a nose-up moment the elevator cannot cancel (Cm_0 0.4 needs ~ 25 deg down): nowhere to hover
+    tail_heavy = load_plant_config("eclipson_c", {"sixdof.Cm_0": 0.4})
+    assert not compute_map(tail_heavy, aero, field_, resolution_m=0.1, plant_model="sixdof", **cut).feasible.any()
+    assert compute_map(tail_heavy, aero, field_, resolution_m=0.1, **cut).feasible.any()   # the point mass has no Cm
+
+
+def test_fidelity_study_runner_writes_every_plant_and_configuration(tmp_path, capsys):
+    import csv
+    from sitl.fidelity_study import main
+    assert main(["--refs", "2", "--duration", "3", "--cases", "0", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader((tmp_path / "rows.csv").open()))
+    assert {r["plant"] for r in rows} == {"point_mass", "sixdof"}
+    assert len(rows) == 2 * 8 and all(r["runs"] == "2" for r in rows)
+    assert "### default" in capsys.readouterr().out
+    assert main(["--cases", "99", "--out", str(tmp_path)]) == 2

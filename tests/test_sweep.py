@@ -83,19 +83,21 @@ def _feasible_reference(name, aoa_below_critical=True):
     return s, np.array([[x[i]], [y[i]], [z[i]]])
 
 
-@pytest.mark.parametrize("name, presets", [
-    ("eclipson_c", "BASE,SAOS"),
+@pytest.mark.parametrize("name, presets, plant_model", [
+    ("eclipson_c", "BASE,SAOS", "point_mass"),
+    ("eclipson_c", "BASE,SAOS", "sixdof"),
     # Our Seal hovers at 8-9 deg AoA everywhere on the stable flank: above its original critical AoA
     # (8 deg) and at the peak of the controller's scaled polar (dCL/dalpha ~ 0), so the AoA-model
     # presets cannot hold it there (README, "What the sweep says"); the pitch-model ones can.
-    ("seal_g1500", "BASE,AOS-SW"),
+    ("seal_g1500", "BASE,AOS-SW", "point_mass"),
+    ("seal_g1500", "BASE,AOS-SW", "sixdof"),
 ])
-def test_closed_loop_hover_at_a_feasible_reference(name, presets):
+def test_closed_loop_hover_at_a_feasible_reference(name, presets, plant_model):
     """Starting in trim where zero-throttle hovering is possible, the controller holds it with almost
     no throttle: the plant, sensors, controller and protocol agree with the map."""
     setting, ref = _feasible_reference(name, aoa_below_critical=(name == "eclipson_c"))
     setting.sweep = load_sweep_params({"aircraft": name, "presets": presets, "initial": "trim",
-                                       "duration_s": 30.0})
+                                       "duration_s": 30.0, "sim.plant_model": plant_model})
     res = run_setting(setting, ref, ref.copy())
     rows = summarise(res)
     assert [r["converged_pct"] for r in rows] == [100.0, 100.0], (ref.ravel(), res.metrics["reason"])
