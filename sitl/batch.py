@@ -10,7 +10,6 @@ reported; observers see every controller tick.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -26,7 +25,7 @@ from .plant.aero import PlantAero
 from .plant.config import PlantConfig
 from .plant.point_mass import PlantState
 from .plant.trim import Trim
-from .noise import SharedNoise
+from .noise import HeadingWander, SharedNoise
 from .sensors import Sensors
 
 
@@ -83,8 +82,9 @@ class BatchFlight:
         rng = np.random.default_rng(seed)
         self.sensors = Sensors(plant_cfg.sensors, n, sim.plant_rate_hz, aircraft.controller.gravity_mps2,
                                seed=int(rng.integers(2**63)), noise_streams=noise_streams)
-        self.heading_noise = SharedNoise(int(rng.integers(2**63)), n, noise_streams)
-        self.heading_error = np.zeros(n)
+        il = plant_cfg.inner_loop
+        self.heading = HeadingWander(il.heading_disturbance_rad, il.heading_disturbance_time_s,
+                                     SharedNoise(int(rng.integers(2**63)), n, noise_streams))
         self.active = np.ones(n, dtype=bool)
         self.stalled_for = np.zeros(n)
         self.reason = np.array([""] * n, dtype=object)
@@ -97,18 +97,10 @@ class BatchFlight:
         self.reduced = np.zeros(n, dtype=bool)
         self.t = 0.0
 
-    def _update_heading_error(self) -> None:
-        il = self.plant_cfg.inner_loop
-        if il.heading_disturbance_rad <= 0.0:
-            return
-        a = math.exp(-self.ctrl_dt / il.heading_disturbance_time_s)
-        self.heading_error = a * self.heading_error + il.heading_disturbance_rad * math.sqrt(1 - a * a) * \
-            self.heading_noise.normal()
-
     def _control(self) -> None:
         out = self.ctrl.step(self.sensors.read(), self.ref)
         ok = out.valid & self.active
-        self._update_heading_error()
+        self.heading.update(self.ctrl_dt)
         roll, pitch, yaw, thr = self.cmd
         self.cmd = (np.where(ok, out.roll_rad, roll), np.where(ok, out.pitch_rad, pitch),
                     np.where(ok, out.yaw_rad, yaw), np.where(ok, out.throttle, thr))
@@ -146,7 +138,7 @@ class BatchFlight:
                     timings["control"].append(t1 - t0)
                     t0 = t1
             wind = self.wind.components(t, s.x, s.y, s.z)
-            out = self.plant.step(self.dt, wind, *self.cmd, active=self.active, heading_error=self.heading_error)
+            out = self.plant.step(self.dt, wind, *self.cmd, active=self.active, heading_error=self.heading.value)
             self.stalled_for = np.where(out.aoa_rad > stall_limit, self.stalled_for + self.dt, 0.0)
             self.freeze(self.stalled_for > self.stall_time_s, "stall")
             self.sensors.record(s, out)

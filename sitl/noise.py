@@ -32,3 +32,21 @@ class SharedNoise:
 
     def sign(self) -> np.ndarray:
         return self._tile(self.rng.choice((-1.0, 1.0), self.streams))
+
+
+class HeadingWander:
+    """A slow random heading error per row: a first-order Gauss-Markov process with standard
+    deviation ``sigma_rad`` and correlation time ``time_s`` (zero when ``sigma_rad`` is 0), advanced
+    by ``update(dt)``; the plants turn it into a held-off yaw or a weathervaning yaw moment."""
+
+    def __init__(self, sigma_rad: float, time_s: float, noise: SharedNoise):
+        self.sigma = sigma_rad
+        self.time_s = time_s
+        self.noise = noise
+        self.value = np.zeros(noise.n)
+
+    def update(self, dt: float) -> np.ndarray:
+        if self.sigma > 0.0:
+            a = np.exp(-dt / self.time_s)
+            self.value = a * self.value + self.sigma * np.sqrt(1.0 - a * a) * self.noise.normal()
+        return self.value

@@ -239,3 +239,22 @@ def test_fidelity_study_runner_writes_every_plant_and_configuration(tmp_path, ca
     assert len(rows) == 2 * 8 and all(r["runs"] == "2" for r in rows)
     assert "### default" in capsys.readouterr().out
     assert main(["--cases", "99", "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.parametrize("plant_model", ["point_mass", "sixdof"])
+def test_simulated_autopilot_carries_the_heading_disturbance(plant_model):
+    """The MAVLink SITL's vehicle applies the plant file's heading disturbance (seeded) on either plant."""
+    from saos_companion.config import load_aircraft_config
+    from saos_companion.runtime.flavours import FLAVOURS
+    from sitl.autopilot.vehicle import SimVehicle
+    spread = {}
+    for sigma in (0.0, 4.0):
+        cfg = load_plant_config("eclipson_c", {"inner_loop.heading_disturbance_deg": sigma})
+        v = SimVehicle(FLAVOURS["px4"], load_aircraft_config("eclipson_c"), cfg, plant_aero(cfg, "eclipson_c"),
+                       steady_wind(load_wind_config("ojf_ramp")), (1.1, 0.0, -2.8), seed=3, plant_model=plant_model)
+        yaws = []
+        for k in range(3000):
+            v.step()
+            yaws.append(float(v.plant.state.yaw[0]))
+        spread[sigma] = math.degrees(np.std(yaws[600:]))
+    assert spread[0.0] < 0.2 and spread[4.0] > 3 * spread[0.0] + 0.5, spread

@@ -82,7 +82,7 @@ class SitlConfig:
     setpoint_timeout_s: float = param(0.0, "override of the flavour's setpoint-loss timeout (0: the flavour's: "
                                       "PX4 COM_OF_LOSS_T 1 s, ArduPlane 3 s)", "s", min=0.0, max=60.0)
     start_mode: str = param("", "mode at start (default: the flavour's hold/loiter mode)")
-    seed: int = param(0, "seed of sensor noise", min=0)
+    seed: int = param(0, "seed of sensor noise, heading disturbance and turbulence", min=0)
     link: LinkParams = section(LinkParams)
     rates: RatesParams = section(RatesParams)
     faults: FaultParams = section(FaultParams)

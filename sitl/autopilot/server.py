@@ -31,7 +31,7 @@ from saos_companion.control.frames import quat_from_zxy, rotation_from_quat, zyx
 
 from ..plant.aero import plant_aero
 from ..plant.config import load_plant_config
-from ..wind import load_wind_config, steady_wind
+from ..wind import build_wind, load_wind_config
 from .config import SitlConfig
 from saos_companion.runtime.flavours import FLAVOURS, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
 from saos_companion.runtime.signing import load_signing_key, signing_timestamp
@@ -80,7 +80,7 @@ class SitlServer:
         plant = load_plant_config(plant_name)
         yaw_mode = cfg.yaw_mode or FLAVOUR_YAW_MODES[cfg.flavour]
         plant = replace(plant, attitude_loop=replace(plant.attitude_loop, yaw_mode=yaw_mode))
-        field_ = steady_wind(load_wind_config(cfg.wind))
+        field_ = build_wind(load_wind_config(cfg.wind), n=1, seed=cfg.seed + 2)   # with its turbulence, if any
         self.vehicle = SimVehicle(self.flavour, aircraft, plant, plant_aero(plant, plant_name), field_,
                                   cfg.start_ned_m, cfg.plant_rate_hz, cfg.setpoint_timeout_s, cfg.seed,
                                   plant_model=cfg.plant_model)

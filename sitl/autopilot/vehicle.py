@@ -25,6 +25,7 @@ from ..plant.aero import PlantAero
 from ..plant.config import PlantConfig
 from ..plant.point_mass import PlantState
 from ..plant.trim import hover_trim
+from ..noise import HeadingWander, SharedNoise
 from ..sensors import Sensors
 from saos_companion.runtime.flavours import Flavour
 
@@ -80,6 +81,9 @@ class SimVehicle:
         self.dt = 1.0 / self.plant_rate_hz
         self.sensors = Sensors(self.plant_cfg.sensors, 1, self.plant_rate_hz, self.aircraft.controller.gravity_mps2,
                                seed=self.seed)
+        il = self.plant_cfg.inner_loop
+        self.heading = HeadingWander(il.heading_disturbance_rad, il.heading_disturbance_time_s,
+                                     SharedNoise(self.seed + 1, 1))
         self.outputs = self.plant.accelerations(s, self.wind.components(0.0, s.x, s.y, s.z))
         self.sensors.record(s, self.outputs)
         self.timeout_s = self.setpoint_timeout_s or self.flavour.setpoint_timeout_s
@@ -193,7 +197,7 @@ class SimVehicle:
             throttle = 0.0
         wind = self.wind.components(self.t, s.x, s.y, s.z)
         self.outputs = self.plant.step(self.dt, wind, np.array([roll]), np.array([pitch]), np.array([yaw]),
-                                       np.array([throttle]))
+                                       np.array([throttle]), heading_error=self.heading.update(self.dt))
         self.sensors.record(s, self.outputs)
         self.commanded = (roll, pitch, yaw, throttle)
         self.t += self.dt
