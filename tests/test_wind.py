@@ -235,6 +235,27 @@ def test_turbulence_has_the_configured_intensity_and_is_seeded():
     assert np.array_equal(a, _series(p)) and not np.array_equal(a, _series(p, seed=2))
 
 
+def _correlation(a, lag):
+    a = a - a.mean(axis=0)
+    return float((a[lag:] * a[:-lag]).mean() / (a * a).mean())
+
+
+def test_dryden_turbulence_has_first_order_along_and_second_order_across_the_wind():
+    """Mean wind from the north (slightly up): along it the correlation is exp(-tau/T); across it
+    (east) and vertically it is (1 - tau/2T) exp(-tau/T), negative beyond 2T; OU never is."""
+    p = TurbulenceParams(intensity=0.05, length_scale_m=1.0)
+    a = _series(p, n=300, seconds=60.0)[500:]
+    speed = math.hypot(10.0, 1.0)
+    lag = int(round(3.0 * (1.0 / speed) / 0.01))               # 3 T
+    along, across = a[:, 0, :], a[:, 1, :]
+    assert np.allclose(a.std(axis=0).mean(axis=-1), 0.05 * speed, rtol=0.1)
+    assert _correlation(along, lag) == pytest.approx(math.exp(-3.0), abs=0.02)
+    assert _correlation(across, lag) == pytest.approx(-0.5 * math.exp(-3.0), abs=0.015)
+    ou = _series(TurbulenceParams(intensity=0.05, length_scale_m=1.0, spectrum="gauss_markov"), n=300,
+                 seconds=60.0)[500:]
+    assert _correlation(ou[:, 1, :], lag) == pytest.approx(math.exp(-3.0), abs=0.02)
+
+
 def test_gusts_arrive_at_the_configured_rate():
     p = TurbulenceParams(gust_rate_per_min=6.0, gust_vertical_mps=1.0, gust_along_wind_mps=0.0, gust_duration_s=1.0)
     a = _series(p, n=100, seconds=60.0, dt=0.02)

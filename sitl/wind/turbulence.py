@@ -1,8 +1,12 @@
 """Seeded turbulence and discrete gusts on top of a steady field, one realisation per aircraft.
 
-Turbulence: per aircraft and NED axis a first-order Gauss-Markov (Ornstein-Uhlenbeck) velocity
-with standard deviation ``intensity`` x local wind speed and correlation time
-``length_scale_m`` / local wind speed (frozen turbulence convected past the aircraft).
+Turbulence: per aircraft, velocities along and across the local mean wind with standard deviation
+``intensity`` x local wind speed, frozen turbulence convected past the aircraft (time scale
+T = ``length_scale_m`` / local wind speed). ``spectrum: dryden`` (default) shapes them like the
+Dryden model: along the wind first order, sigma^2 (2L/piV) / (1 + (L w/V)^2); across it and
+vertically sigma^2 (L/piV) (1 + 3 (L w/V)^2) / (1 + (L w/V)^2)^2, i.e. white noise through
+(1 + sqrt(3) T s) / (1 + T s)^2 (the transverse correlation turns negative beyond 2T).
+``spectrum: gauss_markov`` makes all three first order (Ornstein-Uhlenbeck) on the NED axes.
 Gusts: "1 - cos" pulses arriving as a Poisson process of ``gust_rate_per_min``, each with a random
 sign and amplitudes ``gust_vertical_mps`` (up or down) and ``gust_along_wind_mps``.
 Both are stateful, so this wrapper is advanced with increasing ``t`` by the simulator.
@@ -19,12 +23,16 @@ from saos_companion.params import param
 
 from ..noise import SharedNoise
 
+SQRT3 = math.sqrt(3.0)
+
 
 @dataclass(frozen=True)
 class TurbulenceParams:
     """Off by default: the paper's study uses a steady field."""
 
     intensity: float = param(0.0, "turbulence intensity: STD per axis / local wind speed", min=0.0, max=0.5)
+    spectrum: str = param("dryden", "shape: Dryden (first order along the wind, second order across), or first "
+                          "order on every NED axis", choices=("dryden", "gauss_markov"))
     length_scale_m: float = param(0.5, "integral length scale (correlation time = this / wind speed)", "m",
                                   min=0.0, min_exclusive=True)
     gust_rate_per_min: float = param(0.0, "mean number of discrete gusts per minute per aircraft", "1/min",
@@ -47,7 +55,7 @@ class TurbulentWind:
         self.p = params
         self.n = n
         self.noise = SharedNoise(seed, n, streams)
-        self.state = np.zeros((3, n))       # unit-variance OU state per axis
+        self.state = np.zeros((5, n))       # unit-variance first stages (3 axes) + the transverse second stages
         self.t_last: float | None = None
         self.gust_start = np.full(n, -np.inf)
         self.gust_sign = np.ones(n)
@@ -61,6 +69,28 @@ class TurbulentWind:
     def inside(self, x, y, z):
         return self.base.inside(x, y, z)
 
+    def _turbulence(self, dt, un, ue, ud, speed):
+        """Unit-variance turbulence (NED components) advanced by ``dt``."""
+        tau = self.p.length_scale_m / np.maximum(speed, 0.1)
+        decay = np.exp(-dt / tau)
+        st = self.state
+        st[:3] = decay * st[:3] + np.sqrt(1.0 - decay * decay) * self.noise.normal(3)
+        if self.p.spectrum == "gauss_markov":
+            return st[0], st[1], st[2]
+        st[3:] = decay * st[3:] + (1.0 - decay) * st[1:3]          # second stage 1 / (1 + T s)
+        # (1 + sqrt(3) T s) / (1 + T s)^2 = sqrt(3) stage1 + (1 - sqrt(3)) stage2, variance 2 -> scale 1/sqrt(2)
+        lateral, vertical = (SQRT3 * st[1:3] + (1.0 - SQRT3) * st[3:]) / math.sqrt(2.0)
+        # along the mean wind, horizontally across it, and the third axis completing the frame
+        inv = 1.0 / np.maximum(speed, 1e-9)
+        e1 = (un * inv, ue * inv, ud * inv)
+        horiz = np.sqrt(e1[0] ** 2 + e1[1] ** 2)
+        flat = horiz < 1e-6
+        e2 = (np.where(flat, 0.0, -e1[1] / np.maximum(horiz, 1e-9)), np.where(flat, 1.0, e1[0] / np.maximum(horiz, 1e-9)),
+              np.zeros_like(horiz))
+        e3 = (e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0])
+        along = st[0]
+        return tuple(along * e1[i] + lateral * e2[i] + vertical * e3[i] for i in range(3))
+
     def components(self, t, x, y, z):
         un, ue, ud = self.base.components(t, x, y, z)
         p = self.p
@@ -68,11 +98,9 @@ class TurbulentWind:
         self.t_last = t
         speed = np.sqrt(un * un + ue * ue + ud * ud)
         if p.intensity > 0.0:
-            tau = p.length_scale_m / np.maximum(speed, 0.1)
-            decay = np.exp(-dt / tau)
-            self.state = decay * self.state + np.sqrt(1.0 - decay * decay) * self.noise.normal(3)
             sigma = p.intensity * speed
-            un, ue, ud = un + sigma * self.state[0], ue + sigma * self.state[1], ud + sigma * self.state[2]
+            gn, ge, gd = self._turbulence(dt, un, ue, ud, speed)
+            un, ue, ud = un + sigma * gn, ue + sigma * ge, ud + sigma * gd
         if p.gust_rate_per_min > 0.0:
             starting = t >= self.next_gust
             if np.any(starting):
