@@ -37,6 +37,11 @@ CASES: list[tuple[str, dict[str, Any]]] = [
                                "aircraft.controller.research.anchor_active_set": True,
                                "aircraft.controller.research.anchor_thrust_from_pitch": True,
                                "aircraft.controller.research.anchor_unit_mass": True}),
+    # the 6-DOF's own knobs (the point-mass rows repeat the default, as a check of the pairing)
+    ("attitude TC 0.4 s (PX4 default)", {"plant.attitude_loop.roll_time_constant_s": 0.4,
+                                         "plant.attitude_loop.pitch_time_constant_s": 0.4}),
+    ("heading disturbance 4 deg, heading hold", {"plant.inner_loop.heading_disturbance_deg": 4.0,
+                                                 "plant.attitude_loop.yaw_mode": "heading_hold"}),
 ]
 PLANTS = ("point_mass", "sixdof")
 COLUMNS = ("case", "plant", "preset", "variant", "runs", "converged_pct", "diverged_pct", "diverged_std",
