@@ -84,6 +84,30 @@ def body_axes(roll, pitch, yaw) -> Axes:
     return Axes(xb, yb, zb)
 
 
+def fill_translational(out: Outputs, axes: Axes, va, inv_speed, qv2, cl, cd, cy, prop_drag, thrust) -> Outputs:
+    """The forces both plants share, into ``out``: lift ``qv2 cl`` perpendicular to the air-relative
+    velocity ``va`` in the body x-z plane, drag ``qv2 cd`` + the propeller's ``prop_drag`` along it,
+    side force ``qv2 cy`` along body y, ``thrust`` along body x (all per unit mass), gravity; as
+    kinematic NED acceleration and body specific force."""
+    xb, yb, zb = axes.xb, axes.yb, axes.zb
+    van, vae, vad = va
+    ln = yb[1] * vad - yb[2] * vae            # lift direction y_b x v_a (unnormalised)
+    le = yb[2] * van - yb[0] * vad
+    ld = yb[0] * vae - yb[1] * van
+    inv_l = 1.0 / np.maximum(np.sqrt(ln * ln + le * le + ld * ld), 1e-6)
+    drag = (qv2 * cd + prop_drag) * inv_speed   # per unit of v_a
+    lift = qv2 * cl * inv_l
+    side = qv2 * cy
+    fn = lift * ln - drag * van + side * yb[0] + thrust * xb[0]
+    fe = lift * le - drag * vae + side * yb[1] + thrust * xb[1]
+    fd = lift * ld - drag * vad + side * yb[2] + thrust * xb[2]
+    out.ax, out.ay, out.az = fn, fe, fd + GRAVITY_MPS2
+    out.fx = xb[0] * fn + xb[1] * fe + xb[2] * fd
+    out.fy = yb[0] * fn + yb[1] * fe + yb[2] * fd
+    out.fz = zb[0] * fn + zb[1] * fe + zb[2] * fd
+    return out
+
+
 @dataclass
 class PointMassPlant:
     cfg: PlantConfig
@@ -118,26 +142,11 @@ class PointMassPlant:
         alpha = np.arctan2(w, u)
         beta = np.arcsin(np.clip(v * inv_speed, -1.0, 1.0))
         cl, cd = self.aero.coefficients(alpha)
-        qv2 = self.q_coeff * speed2
-        # lift direction: y_b x v_a, normalised (perpendicular to the airflow, in the body x-z plane)
-        ln = yb[1] * vad - yb[2] * vae
-        le = yb[2] * van - yb[0] * vad
-        ld = yb[0] * vae - yb[1] * van
-        inv_l = 1.0 / np.maximum(np.sqrt(ln * ln + le * le + ld * ld), 1e-6)
         throttle = s.thrust_n / self.cfg.propulsion.thrust_max_n
         fade = np.clip(1.0 - throttle / self.cfg.propulsion.propeller_drag_fade_throttle, 0.0, 1.0)
-        drag = (qv2 * cd + self.prop_coeff * speed2 * fade) * inv_speed   # per unit of v_a
-        lift = qv2 * cl * inv_l
-        side = qv2 * self.aero.side_force_per_rad * beta
-        thrust = s.thrust_n / self.mass
-        fn = lift * ln - drag * van + side * yb[0] + thrust * xb[0]
-        fe = lift * le - drag * vae + side * yb[1] + thrust * xb[1]
-        fd = lift * ld - drag * vad + side * yb[2] + thrust * xb[2]
-        out = self.outputs
-        out.ax, out.ay, out.az = fn, fe, fd + GRAVITY_MPS2
-        out.fx = xb[0] * fn + xb[1] * fe + xb[2] * fd
-        out.fy = yb[0] * fn + yb[1] * fe + yb[2] * fd
-        out.fz = zb[0] * fn + zb[1] * fe + zb[2] * fd
+        out = fill_translational(self.outputs, ax_b, (van, vae, vad), inv_speed, self.q_coeff * speed2, cl, cd,
+                                 self.aero.side_force_per_rad * beta, self.prop_coeff * speed2 * fade,
+                                 s.thrust_n / self.mass)
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         return out
 

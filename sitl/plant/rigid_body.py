@@ -22,7 +22,7 @@ first, attitude and position with the new ones; the quaternion is renormalised e
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from saos_companion.control.frames import quat_from_zxy, zxy_from_quat, zyx_from
 from .aero import PlantAero
 from .attitude_loop import AttitudeLoop
 from .config import PlantConfig, SixDofParams
-from .point_mass import GRAVITY_MPS2, Outputs, PlantState
+from .point_mass import Axes, Outputs, PlantState, fill_translational
 
 MIN_RATE_SPEED_MPS = 1.0      # the dimensionless rates p b/2V... are taken at no less than this airspeed
 
@@ -141,7 +141,6 @@ class SixDofPlant:
         d = self.d
         flow = self._flow(s, wind)
         rot, speed, alpha, beta = flow.rot, flow.speed, flow.alpha, flow.beta
-        van, vae, vad = self._va
         speed2 = speed * speed
         cl_polar, cd, lift_slope = self.aero.coefficients_and_lift_slope(alpha)
         p, q, r = s.roll_rate, s.pitch_rate, s.yaw_rate
@@ -153,26 +152,12 @@ class SixDofPlant:
         cl = cl_polar + d.CL_q * q_hat + d.CL_de * (s.elevator - elevator_trim(d, alpha))
         cy = self.aero.side_force_per_rad * beta + d.CY_r * r_s * b2v + d.CY_dr * s.rudder
         qv2 = self.q_coeff * speed2            # dynamic pressure x S / m
-        yb = (rot[0][1], rot[1][1], rot[2][1])
-        xb = (rot[0][0], rot[1][0], rot[2][0])
-        ln = yb[1] * vad - yb[2] * vae        # lift direction y_b x v_a (unnormalised)
-        le = yb[2] * van - yb[0] * vad
-        ld = yb[0] * vae - yb[1] * van
-        inv_l = 1.0 / np.maximum(np.sqrt(ln * ln + le * le + ld * ld), 1e-6)
         throttle = s.thrust_n / self.cfg.propulsion.thrust_max_n
         fade = np.clip(1.0 - throttle / self.cfg.propulsion.propeller_drag_fade_throttle, 0.0, 1.0)
-        drag = (qv2 * cd + self.prop_coeff * speed2 * fade) / np.maximum(speed, 1e-6)
-        lift = qv2 * cl * inv_l
-        side = qv2 * cy
-        thrust = s.thrust_n / self.mass
-        fn = lift * ln - drag * van + side * yb[0] + thrust * xb[0]
-        fe = lift * le - drag * vae + side * yb[1] + thrust * xb[1]
-        fd = lift * ld - drag * vad + side * yb[2] + thrust * xb[2]
-        out = self.outputs
-        out.ax, out.ay, out.az = fn, fe, fd + GRAVITY_MPS2
-        out.fx = xb[0] * fn + xb[1] * fe + xb[2] * fd
-        out.fy = yb[0] * fn + yb[1] * fe + yb[2] * fd
-        out.fz = rot[0][2] * fn + rot[1][2] * fe + rot[2][2] * fd
+        axes = Axes((rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1]),
+                    (rot[0][2], rot[1][2], rot[2][2]))
+        out = fill_translational(self.outputs, axes, self._va, 1.0 / np.maximum(speed, 1e-6), qv2, cl, cd, cy,
+                                 self.prop_coeff * speed2 * fade, s.thrust_n / self.mass)
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         # moments: dimensionless in stability axes, then body axes
         damping_scale = np.clip(lift_slope / self.linear_slope, -0.5, 1.0)   # roll damping collapses at stall
