@@ -213,6 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="start the SITL and the companion, fly BASE then SAOS, print what happened")
     demo.add_argument("--flavour", choices=("px4", "ardupilot"), default="px4")
     demo.add_argument("--duration", type=float, default=60.0, help="seconds of flight (default %(default)s)")
+    demo.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default="point_mass",
+                      help="the simulated aircraft (default %(default)s)")
     demo.add_argument("--no-log", action="store_true", help="do not write a flight log (default: logs/)")
     demo.set_defaults(func=cmd_demo)
 

@@ -147,9 +147,11 @@ def run_demo(args, out: Console) -> int:
         raise ConfigError([f"--duration: expected more than 10 seconds, got {args.duration}"])
     port = free_udp_port()
     sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--flavour", args.flavour,
+                             "--plant-model", args.plant_model,
                              "--port", str(port), "--gcs-port", "0", "--duration", str(args.duration + 15),
                              "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    out.print(f"simulated {args.flavour} autopilot on udp 127.0.0.1:{port} (pid {sitl.pid}); companion engaging "
+    plant = " (6-DOF plant)" if args.plant_model == "sixdof" else ""
+    out.print(f"simulated {args.flavour} autopilot{plant} on udp 127.0.0.1:{port} (pid {sitl.pid}); companion engaging "
               f"with BASE, switching to SAOS at {args.duration / 2:g} s")
     # both processes share this machine: the demo gives the staleness checks room (0.25 s, default 0.1 s)
     cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "engage.mode": "request",
