@@ -42,6 +42,11 @@ CASES: list[tuple[str, dict[str, Any]]] = [
                                          "plant.attitude_loop.pitch_time_constant_s": 0.4}),
     ("heading disturbance 4 deg, heading hold", {"plant.inner_loop.heading_disturbance_deg": 4.0,
                                                  "plant.attitude_loop.yaw_mode": "heading_hold"}),
+    # control experiments: the frame the allocation is posed in, where the NED axes are not the wind's
+    ("tunnel axis rotated 5 deg, heading frame", {"wind.ojf_ramp.axis_heading_deg": 5.0,
+                                                  "aircraft.controller.research.allocation_frame": "heading"}),
+    ("heading disturbance 4 deg, heading frame", {"plant.inner_loop.heading_disturbance_deg": 4.0,
+                                                  "aircraft.controller.research.allocation_frame": "heading"}),
 ]
 PLANTS = ("point_mass", "sixdof")
 COLUMNS = ("case", "plant", "preset", "variant", "runs", "converged_pct", "diverged_pct", "diverged_std",
@@ -62,6 +67,72 @@ def run_case(name: str, values: dict[str, Any], sweep_values: dict[str, Any]) ->
         plant = sr.setting.sweep.sim.plant_model
         for row in summarise(sr):
             rows.append({**row, "case": name, "plant": plant, "wall_s": sr.wall_s})
+    return rows
+
+
+MECHANISM_VARIANTS: list[tuple[str, dict[str, Any]]] = [
+    ("point mass", {"sim.plant_model": "point_mass"}),
+    ("6-DOF", {"sim.plant_model": "sixdof"}),
+    ("6-DOF, no dihedral (Cl_beta 0)", {"sim.plant_model": "sixdof", "plant.sixdof.Cl_beta": 0.0}),
+    ("6-DOF, heading hold", {"sim.plant_model": "sixdof", "plant.attitude_loop.yaw_mode": "heading_hold"}),
+]
+
+
+def sideslip_mechanism(refs: int, duration_s: float, seed: int = 1, heading_deg: float = 4.0,
+                       out=sys.stdout) -> list[dict[str, Any]]:
+    """How a heading error becomes roll and lateral drift: with the heading disturbance on, BASE and
+    AOS-SW (yz) from trim at the same references; per plant the regression over every controller tick
+    (after 5 s, active runs) of the across-wind acceleration, the roll and the roll *tracking error*
+    (roll - commanded roll) on the sideslip."""
+    import numpy as np
+
+    from .sweep import draw_references, draw_starts, load_sweep_params, resolve_settings, run_setting
+    from .wind import steady_wind
+    rows = []
+    for label, extra in MECHANISM_VARIANTS:
+        sweep_values = {"references": refs, "duration_s": duration_s, "seed": seed, "presets": "BASE,AOS-SW",
+                        "axes": "yz", "initial": "trim", **{k: v for k, v in extra.items() if k.startswith("sim.")}}
+        vary = [("plant.inner_loop.heading_disturbance_deg", [heading_deg])]
+        vary += [(k, [v]) for k, v in extra.items() if not k.startswith("sim.")]
+        setting = resolve_settings(load_sweep_params(sweep_values), vary, sweep_values)[0]
+        rng = np.random.default_rng(seed)
+        field_ = steady_wind(setting.wind_cfg)
+        r = draw_references(setting, field_, rng)
+        samples: list[np.ndarray] = []
+
+        def probe(tick, flight, samples=samples):
+            if tick.t < 5.0 or round(tick.t * 100) % 5:
+                return
+            s, o = tick.state, flight.plant.outputs
+            c, sn = np.cos(flight.headings), np.sin(flight.headings)
+            across = -(s.x - flight.ref.position_ned_m[0]) * sn + (s.y - flight.ref.position_ned_m[1]) * c
+            a_across = -o.ax * sn + o.ay * c
+            samples.append(np.stack([o.sideslip_rad, s.roll, s.roll - flight.cmd[0], across, a_across,
+                                     tick.active.astype(float)]))
+
+        result = run_setting(setting, r, draw_starts(setting, field_, r, rng), probes=[probe])
+        data = np.stack(samples)                        # (ticks, 6, rows)
+        for g in result.groups:
+            d = data[:, :, g.rows]
+            keep = d[:, 5] > 0.5
+            beta, roll, roll_err, across, acc = (np.degrees(d[:, 0][keep]), np.degrees(d[:, 1][keep]),
+                                                 np.degrees(d[:, 2][keep]), d[:, 3][keep], d[:, 4][keep])
+            def slope(y):
+                return float(np.polyfit(beta, y, 1)[0])
+            rows.append({"plant": label, "preset": g.preset, "rms_beta_deg": float(np.sqrt(np.mean(beta ** 2))),
+                         "rms_roll_deg": float(np.sqrt(np.mean(roll ** 2))),
+                         "rms_roll_error_deg": float(np.sqrt(np.mean(roll_err ** 2))),
+                         "rms_across_mm": 1000.0 * float(np.sqrt(np.mean(across ** 2))),
+                         "accel_per_beta": slope(acc), "roll_per_beta": slope(roll),
+                         "roll_error_per_beta": slope(roll_err)})
+    out.write("\n### From heading error to roll and lateral drift (heading disturbance "
+              f"{heading_deg:g} deg, start in trim, {refs} references x {duration_s:g} s)\n\n"
+              "| plant | configuration | RMS sideslip | RMS roll | RMS roll - roll cmd | RMS across | "
+              "net across accel / sideslip | roll / sideslip | (roll - cmd) / sideslip |\n|---|---|---|---|---|---|---|---|---|\n")
+    for r in rows:
+        out.write(f"| {r['plant']} | {r['preset']} | {r['rms_beta_deg']:.2f} deg | {r['rms_roll_deg']:.2f} deg | "
+                  f"{r['rms_roll_error_deg']:.2f} deg | {r['rms_across_mm']:.0f} mm | {r['accel_per_beta']:+.3f} m/s^2/deg | "
+                  f"{r['roll_per_beta']:+.2f} | {r['roll_error_per_beta']:+.2f} |\n")
     return rows
 
 
@@ -91,7 +162,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", default="", help="comma-separated case numbers (default: all); 0 = default")
     parser.add_argument("--workers", type=int, default=1, help="cases flown in parallel processes")
     parser.add_argument("--out", default="fidelity", help="output folder (default %(default)s)")
+    parser.add_argument("--mechanism", action="store_true", help="instead of the cases: how a heading error turns "
+                        "into roll and lateral drift on each plant (regressions on the sideslip)")
     args = parser.parse_args(argv)
+    if args.mechanism:
+        sideslip_mechanism(args.refs, args.duration, args.seed)
+        return 0
     from saos_companion.params import ConfigError
     try:
         picked = [int(c) for c in args.cases.split(",") if c.strip()] or list(range(len(CASES)))

@@ -19,7 +19,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -305,7 +305,10 @@ def plan_groups(presets: list[str], variants: list[str], m: int) -> list[Group]:
 
 def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
                 progress: Callable[[float], None] | None = None,
-                timings: dict[str, list[int]] | None = None) -> SettingResult:
+                timings: dict[str, list[int]] | None = None,
+                probes: Sequence[Callable[[Tick, BatchFlight], None]] = ()) -> SettingResult:
+    """Fly one setting; ``probes`` see every controller tick with the flight (for studies that need
+    more than the metrics)."""
     import time
     sw = setting.sweep
     m = refs.shape[1]
@@ -346,7 +349,8 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
         ticks[0] += 1
 
     t0 = time.perf_counter()
-    flight.run(sw.duration_s, [observe], progress, timings)
+    flight.run(sw.duration_s, [observe, *(lambda tick, probe=probe: probe(tick, flight) for probe in probes)],
+               progress, timings)
     result = metrics.finish(sw.duration_s)
     return SettingResult(setting, refs, starts, groups, result, np.array(traj_t), np.array(traj), heading,
                          time.perf_counter() - t0, run_logs)
