@@ -258,3 +258,16 @@ def test_simulated_autopilot_carries_the_heading_disturbance(plant_model):
             yaws.append(float(v.plant.state.yaw[0]))
         spread[sigma] = math.degrees(np.std(yaws[600:]))
     assert spread[0.0] < 0.2 and spread[4.0] > 3 * spread[0.0] + 0.5, spread
+
+
+def test_sideslip_mechanism_regressions_find_the_dihedral():
+    """The study's regressions, small: on the 6-DOF a sideslip makes a roll tracking error (dihedral
+    against a P-only attitude loop); without dihedral, and on the point mass, far less."""
+    import io
+    from sitl.fidelity_study import sideslip_mechanism
+    rows = sideslip_mechanism(3, 12.0, out=io.StringIO())
+    by = {(r["plant"], r["preset"]): r for r in rows}
+    assert len(rows) == 8
+    six, flat, point = by[("6-DOF", "BASE")], by[("6-DOF, no dihedral (Cl_beta 0)", "BASE")], by[("point mass", "BASE")]
+    assert six["roll_error_per_beta"] < -0.3
+    assert abs(point["roll_error_per_beta"]) < 0.2 and flat["roll_error_per_beta"] > six["roll_error_per_beta"] + 0.2
