@@ -47,6 +47,13 @@ CASES: list[tuple[str, dict[str, Any]]] = [
                                                   "aircraft.controller.research.allocation_frame": "heading"}),
     ("heading disturbance 4 deg, heading frame", {"plant.inner_loop.heading_disturbance_deg": 4.0,
                                                   "aircraft.controller.research.allocation_frame": "heading"}),
+    # the original's behaviours one at a time (case 8 has all four)
+    ("original: thrust bounds in motor units", {"aircraft.controller.research.anchor_thrust_bounds": True}),
+    ("original: active-set tolerance 1.0", {"aircraft.controller.research.anchor_active_set": True}),
+    ("original: thrust = g sin(theta) in G", {"aircraft.controller.research.anchor_thrust_from_pitch": True}),
+    ("original: unit mass in L, L', D'", {"aircraft.controller.research.anchor_unit_mass": True}),
+    # a check of the AoA model's larger gain on the 6-DOF: a stiffer pitch loop (smaller tracking error)
+    ("pitch-rate integrator 0.5 (FW_PR_I)", {"plant.attitude_loop.pitch_rate_gains": [0.08, 0.5, 0.50]}),
 ]
 PLANTS = ("point_mass", "sixdof")
 COLUMNS = ("case", "plant", "preset", "variant", "runs", "converged_pct", "diverged_pct", "diverged_std",
