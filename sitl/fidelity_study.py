@@ -160,6 +160,40 @@ def print_tables(rows: list[dict[str, Any]], out=sys.stdout) -> None:
                       f"{r['offset_up_cm']:.1f} cm | {r['reduced_pct']:.0f} % |\n")
 
 
+KEY_CONFIGS = (("BASE", "-"), ("AOS-E", "-"), ("AOS-SW", "yz"), ("AOS-E-SW", "yz"), ("AOS-SW", "xy"),
+               ("AOS-E-SW", "xy"))
+
+
+def compact_tables(rows: list[dict[str, Any]], out=sys.stdout) -> None:
+    """Two tables over every case: converged/diverged, then roll, lateral error and altitude offset,
+    for the key configurations on both plants (point mass | 6-DOF in each cell)."""
+    index = {(r["case"], r["plant"], r["preset"], r["variant"]): r for r in rows}
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    names = ["BASE", "AOS-E", "AOS-SW (yz)", "SAOS (yz)", "AOS-SW (xy)", "SAOS (xy)"]
+
+    def cell(case, preset, variant, fmt):
+        parts = []
+        for plant in PLANTS:
+            r = index.get((case, plant, preset, variant))
+            parts.append("-" if r is None else fmt(r))
+        return " \\| ".join(parts)
+
+    out.write("\nconverged / diverged [%], point mass \\| 6-DOF\n\n| case | " + " | ".join(names) + " |\n|---|"
+              + "---|" * len(names) + "\n")
+    for case in cases:
+        out.write(f"| {case} | " + " | ".join(
+            cell(case, p, v, lambda r: f"{float(r['converged_pct']):.0f}/{float(r['diverged_pct']):.0f}")
+            for p, v in KEY_CONFIGS) + " |\n")
+    out.write("\nRMS roll [deg] / RMS lateral [mm] of the non-diverged runs, point mass \\| 6-DOF; last column: "
+              "SAOS (xy)'s |offset| up [cm]\n\n| case | BASE | AOS-SW (yz) | SAOS (yz) | SAOS (xy) | SAOS (xy) offset up |\n"
+              "|---|---|---|---|---|---|\n")
+    for case in cases:
+        out.write(f"| {case} | " + " | ".join(
+            cell(case, p, v, lambda r: f"{float(r['rms_roll_deg']):.2f}/{float(r['rms_lateral_mm']):.0f}")
+            for p, v in (("BASE", "-"), ("AOS-SW", "yz"), ("AOS-E-SW", "yz"), ("AOS-E-SW", "xy")))
+            + " | " + cell(case, "AOS-E-SW", "xy", lambda r: f"{float(r['offset_up_cm']):.0f}") + " |\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sitl.fidelity_study", description=__doc__.split("\n")[0])
     parser.add_argument("--refs", type=int, default=200, help="references per case (default %(default)s)")
@@ -171,7 +205,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="fidelity", help="output folder (default %(default)s)")
     parser.add_argument("--mechanism", action="store_true", help="instead of the cases: how a heading error turns "
                         "into roll and lateral drift on each plant (regressions on the sideslip)")
+    parser.add_argument("--tables", metavar="CSV", nargs="+", help="instead of flying: the compact tables of "
+                        "rows.csv files written before")
     args = parser.parse_args(argv)
+    if args.tables:
+        try:
+            rows = [r for path in args.tables for r in csv.DictReader(Path(path).open(encoding="utf-8"))]
+        except OSError as exc:
+            print(f"--tables: {exc.filename}: {exc.strerror}", file=sys.stderr)
+            return 2
+        compact_tables(rows)
+        return 0
     if args.mechanism:
         sideslip_mechanism(args.refs, args.duration, args.seed)
         return 0
