@@ -73,7 +73,8 @@ def cmd_sitl_params(args: argparse.Namespace) -> int:
 def cmd_sitl_map(args: argparse.Namespace) -> int:
     from pathlib import Path
     from sitl.commands import run_map
-    return run_map(args.aircraft, args.wind, Path(args.out), args.band, args.resolution, out, args.plant_model)
+    return run_map(args.aircraft, args.wind, Path(args.out), args.band, args.resolution, out,
+                   getattr(args, "plant_model", None) or "point_mass")
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -121,7 +122,7 @@ def _add_flight_setup_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--aircraft", help="controller's aircraft file (default eclipson_c)")
     p.add_argument("--plant", help="simulated aircraft file (default: same name as --aircraft)")
     p.add_argument("--wind", help="wind file (default ojf_ramp)")
-    p.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES,
+    p.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default=argparse.SUPPRESS,
                    help="simulated aircraft: point_mass (default) or sixdof (rigid body + emulated autopilot)")
 
 
@@ -150,6 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--flavour", choices=("px4", "ardupilot"), help="autopilot behaviour (default: the file's)")
     sitl.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES,
                       help="simulated aircraft: point_mass or sixdof (default: the file's)")
+    sitl.add_argument("--yaw-mode", choices=("coordinated", "heading_hold", "rudder_mix", "plant"),
+                      help="6-DOF: how the emulated autopilot flies yaw (default: the flavour's own; plant: the "
+                           "plant file's attitude_loop.yaw_mode)")
     sitl.add_argument("--port", type=int, help="UDP port for the companion (default 14540)")
     sitl.add_argument("--gcs-port", type=int, help="UDP port for a ground station (default 14550; 0: none)")
     sitl.add_argument("--bind", help="address to listen on (default 127.0.0.1)")
@@ -172,8 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     smap.add_argument("--out", default="feasible_map.png", help="PNG to write (default: %(default)s)")
     smap.add_argument("--band", type=float, default=None, help="|excess updraft| [m/s] drawn white (default 0.1)")
     smap.add_argument("--resolution", type=float, default=0.05, help="grid spacing [m] (default: %(default)s)")
-    smap.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default="point_mass",
-                      help="sixdof also requires the elevator to trim within its throw (default: %(default)s)")
+    smap.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default=argparse.SUPPRESS,
+                      help="sixdof also requires the elevator to trim within its throw (default: point_mass)")
     smap.set_defaults(func=cmd_sitl_map)
     ssearch = sitl_sub.add_parser("search", help="the position search's study: from starts outside the zero-throttle "
                                                  "region, how often and how fast BASE and SAOS find it")

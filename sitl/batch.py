@@ -69,8 +69,8 @@ class BatchFlight:
         self.wind = wind
         self.aero = aero
         self.plant_cfg = plant_cfg
-        self.plant = build_plant(sim.plant_model, plant_cfg, aero, state,
-                                 wind.components(0.0, state.x, state.y, state.z))
+        wind0 = wind.components(0.0, state.x, state.y, state.z)     # once: turbulence draws per call
+        self.plant = build_plant(sim.plant_model, plant_cfg, aero, state, wind0)
         self.dt = 1.0 / sim.plant_rate_hz
         self.ctrl = SaosController(aircraft, batch_size=n)
         for name in sorted(set(presets)):
@@ -89,7 +89,7 @@ class BatchFlight:
         self.stalled_for = np.zeros(n)
         self.reason = np.array([""] * n, dtype=object)
         s = self.plant.state
-        out = self.plant.accelerations(s, wind.components(0.0, s.x, s.y, s.z))
+        out = self.plant.accelerations(s, wind0)
         self.sensors.record(s, out)
         self.throttle = s.thrust_n / plant_cfg.propulsion.thrust_max_n
         self.ctrl.reset(self.sensors.read(), throttle=self.throttle)

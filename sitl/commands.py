@@ -219,7 +219,7 @@ def run_sitl(args, out: Console) -> int:
     from .autopilot.config import load_sitl_config
     from .autopilot.server import SitlServer
     overrides: dict[str, Any] = {}
-    for key, value in (("flavour", args.flavour), ("plant_model", args.plant_model),
+    for key, value in (("flavour", args.flavour), ("plant_model", args.plant_model), ("yaw_mode", args.yaw_mode),
                        ("link.companion_port", args.port), ("link.gcs_port", args.gcs_port),
                        ("link.companion_transport", "pty" if args.serial else None),
                        ("link.bind_host", args.bind), ("faults.loss_pct", args.loss), ("faults.latency_ms", args.latency),
@@ -258,6 +258,8 @@ def run_sitl(args, out: Console) -> int:
         out.print(f"simulated {cfg.flavour} autopilot, system {cfg.link.system_id}: companion {link}"
                   + (f", ground station udp {cfg.link.bind_host}:{cfg.link.gcs_port}" if cfg.link.gcs_port else "")
                   + f"; {cfg.aircraft} at {list(cfg.start_ned_m)} m in {cfg.wind}, mode {server.vehicle.mode}")
+        if cfg.plant_model == "sixdof":
+            out.print(f"6-DOF plant; the emulated autopilot's yaw: {server.vehicle.plant_cfg.attitude_loop.yaw_mode}")
     try:
         server.serve(args.duration)
     except KeyboardInterrupt:

@@ -85,6 +85,8 @@ def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: flo
     inside = np.asarray(wind.inside(x.ravel(), y.ravel(), z.ravel())).reshape(A.shape)
     excess = np.where(inside, excess, np.nan)
     elevator = None
+    if plant_model not in ("point_mass", "sixdof"):
+        raise ValueError(f"unknown plant model {plant_model!r}")
     if plant_model == "sixdof":
         from .plant.rigid_body import elevator_trim
         alpha, _ = zero_throttle_aoa(plant, aero, (wn, we, wd))

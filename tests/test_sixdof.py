@@ -162,15 +162,20 @@ def test_stable_in_a_uniform_wind_with_the_outer_loop_off(yaw_mode):
 
 
 def test_heading_disturbance_weathervanes_the_coordinated_aircraft_by_that_angle():
+    """On a sting (translation held, as in a tunnel balance), the disturbance's yaw moment settles the
+    coordinated aircraft at a sideslip of minus that angle, and it stays there."""
     cfg = _plant_cfg(yaw_mode="coordinated")
     plant, wind, trim, thr = _hover_in_uniform_wind(cfg)
     offset = math.radians(4.0)
-    for _ in range(int(8.0 / DT)):
+    betas = []
+    for k in range(int(12.0 / DT)):
         s = plant.state
         plant.step(DT, wind.components(0.0, s.x, s.y, s.z), np.zeros(1), trim.pitch_rad, trim.yaw_rad, thr,
                    heading_error=np.array([offset]))
-    beta = plant.outputs.sideslip_rad[0]
-    assert beta == pytest.approx(-offset, rel=0.3)
+        s.vx, s.vy, s.vz = np.zeros(1), np.zeros(1), np.zeros(1)
+        betas.append(plant.outputs.sideslip_rad[0])
+    settled = np.array(betas[int(6.0 / DT):])
+    assert np.all(np.abs(settled / -offset - 1.0) < 0.1), (settled.min(), settled.max())
 
 
 def test_frozen_rows_stay_put_and_keep_their_autopilot_state():
@@ -190,13 +195,16 @@ def test_frozen_rows_stay_put_and_keep_their_autopilot_state():
     np.testing.assert_array_equal(plant.autopilot.integral[:, 1], integral)
 
 
-def test_bad_inertia_is_one_clear_error():
+def test_bad_inertia_is_one_clear_error(tmp_path, capsys):
+    from saos_companion.cli import main
     from saos_companion.params import ConfigError
-    cfg = load_plant_config("eclipson_c", {"sixdof.inertia_xz_kgm2": 0.5})
-    aero = plant_aero(cfg, "eclipson_c")
-    trim = hover_trim(cfg, aero, UniformWind(-10.5).components(0, np.zeros(1), np.zeros(1), np.zeros(1)))
     with pytest.raises(ConfigError, match="positive-definite"):
-        build_plant("sixdof", cfg, aero, initial_state(trim, np.zeros((3, 1))), UniformWind(-10.5).components(0, 0, 0, 0))
+        load_plant_config("eclipson_c", {"sixdof.inertia_xz_kgm2": 0.5})
+    bad = tmp_path / "flat.yaml"
+    bad.write_text("geometry:\n  inertia_kgm2: [0.013, 0.0, 0.023]\n")
+    assert main(["sitl", "map", "--aircraft", str(bad), "--out", str(tmp_path / "m.png")]) == 2
+    err = capsys.readouterr().err
+    assert "geometry.inertia_kgm2" in err and len(err.strip().splitlines()) == 1
 
 
 def test_sweep_cli_flies_the_6dof_plant_and_says_so(tmp_path, capsys):

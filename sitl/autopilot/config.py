@@ -77,8 +77,8 @@ class SitlConfig:
     plant_model: str = param("point_mass", "the simulated aircraft: point mass with an attitude response, or the "
                              "6-DOF rigid body flown by an emulated autopilot", choices=("point_mass", "sixdof"))
     yaw_mode: str = param("", "6-DOF: how the emulated autopilot flies yaw (default: the flavour's own: PX4 turn "
-                          "coordination, ArduPlane rudder mix; or heading_hold)",
-                          choices=("", "coordinated", "heading_hold", "rudder_mix"))
+                          "coordination, ArduPlane rudder mix; heading_hold; plant: the plant file's "
+                          "attitude_loop.yaw_mode)", choices=("", "plant", "coordinated", "heading_hold", "rudder_mix"))
     setpoint_timeout_s: float = param(0.0, "override of the flavour's setpoint-loss timeout (0: the flavour's: "
                                       "PX4 COM_OF_LOSS_T 1 s, ArduPlane 3 s)", "s", min=0.0, max=60.0)
     start_mode: str = param("", "mode at start (default: the flavour's hold/loiter mode)")

@@ -78,8 +78,9 @@ class SitlServer:
         aircraft = load_aircraft_config(cfg.aircraft)
         plant_name = cfg.plant or cfg.aircraft
         plant = load_plant_config(plant_name)
-        yaw_mode = cfg.yaw_mode or FLAVOUR_YAW_MODES[cfg.flavour]
-        plant = replace(plant, attitude_loop=replace(plant.attitude_loop, yaw_mode=yaw_mode))
+        if cfg.yaw_mode != "plant":
+            yaw_mode = cfg.yaw_mode or FLAVOUR_YAW_MODES[cfg.flavour]
+            plant = replace(plant, attitude_loop=replace(plant.attitude_loop, yaw_mode=yaw_mode))
         field_ = build_wind(load_wind_config(cfg.wind), n=1, seed=cfg.seed + 2)   # with its turbulence, if any
         self.vehicle = SimVehicle(self.flavour, aircraft, plant, plant_aero(plant, plant_name), field_,
                                   cfg.start_ned_m, cfg.plant_rate_hz, cfg.setpoint_timeout_s, cfg.seed,

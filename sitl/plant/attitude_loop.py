@@ -39,7 +39,6 @@ class AttitudeLoop:
         self.gains = np.array([params.roll_rate_gains, params.pitch_rate_gains, params.yaw_rate_gains])  # (3, PIF)
         self.imax = np.array(params.integrator_limits)[:, None]
         self.rate_max = np.array([params.roll_rate_max_radps, params.pitch_rate_max_radps, params.yaw_rate_max_radps])[:, None]
-        self.rate_sp = np.zeros((3, n))
 
     def rate_setpoints(self, roll_cmd, pitch_cmd, yaw_cmd, attitude_zyx, airspeed, heading_offset=None):
         """Body-rate setpoints (3, N) for commanded ZXY Euler angles (the controller's convention)."""
@@ -52,8 +51,10 @@ class AttitudeLoop:
         roll_dot = (roll_sp - roll) / p.roll_time_constant_s
         pitch_dot = (pitch_sp - pitch) / p.pitch_time_constant_s
         if p.yaw_mode == "coordinated":
+            # PX4 fw_yaw_controller: the roll used is bounded by 80 deg and by the roll setpoint's magnitude
             bank = np.clip(roll, -COORDINATION_BANK_LIMIT_RAD, COORDINATION_BANK_LIMIT_RAD)
-            yaw_dot = GRAVITY_MPS2 * np.tan(bank) * np.cos(pitch) / np.maximum(airspeed, p.airspeed_scale_range_mps[0])
+            bank = np.clip(bank, -np.abs(roll_sp), np.abs(roll_sp))
+            yaw_dot = GRAVITY_MPS2 * np.tan(bank) * np.cos(pitch) / np.clip(airspeed, *p.airspeed_scale_range_mps)
         elif p.yaw_mode == "heading_hold":
             target = yaw_sp if heading_offset is None else yaw_sp + heading_offset
             yaw_dot = wrap_pi(target - yaw) / p.heading_time_constant_s
@@ -79,8 +80,9 @@ class AttitudeLoop:
         pushing_out = ((unclipped >= 1.0) & (error > 0.0)) | ((unclipped <= -1.0) & (error < 0.0))
         grown = np.clip(self.integral + ki * error * dt, -self.imax, self.imax)
         keep = pushing_out if active is None else pushing_out | ~active
-        self.integral = np.where(keep, self.integral, grown)
-        if self.p.yaw_mode == "rudder_mix":
+        if self.p.yaw_mode == "rudder_mix":     # no yaw loop: the rudder only follows the aileron
+            keep = keep.copy()
+            keep[2] = True
             u[2] = np.clip(self.p.rudder_mix * u[0] + self.trim[2], -1.0, 1.0)
-        self.rate_sp = rate_sp
+        self.integral = np.where(keep, self.integral, grown)
         return u

@@ -209,6 +209,10 @@ class PlantConfig:
             problems.append(("inner_loop.pitch_max_deg", "must be above pitch_min_deg"))
         if self.aero.kink_low_rad >= self.aero.kink_high_rad:
             problems.append(("aero.kink_high_deg", "must be above kink_low_deg"))
+        ixx, iyy, izz = self.geometry.inertia_kgm2
+        if min(ixx, iyy, izz) <= 0.0 or ixx * izz <= self.sixdof.inertia_xz_kgm2 ** 2:
+            problems.append(("geometry.inertia_kgm2", "with sixdof.inertia_xz_kgm2 not a positive-definite inertia "
+                             "(the 6-DOF plant needs Ixx, Iyy, Izz > 0 and Ixx Izz > Ixz^2)"))
         return problems
 
 

@@ -36,6 +36,20 @@ from .point_mass import Axes, Outputs, PlantState, fill_translational
 MIN_RATE_SPEED_MPS = 1.0      # the dimensionless rates p b/2V... are taken at no less than this airspeed
 
 
+def reference_lift_slope(cfg: PlantConfig, aero: PlantAero) -> float:
+    """The polar's lift slope at the derivatives' reference point — level flight at the autopilot's trim
+    airspeed (the tunnel speed) — against which Cl_p is scaled: the derivatives hold there, and the
+    roll damping follows the local slope of the polar away from it (down to collapse at stall)."""
+    g = cfg.geometry
+    speed = cfg.attitude_loop.airspeed_trim_mps
+    cl_ref = g.mass_kg * 9.80665 / (0.5 * cfg.aero.air_density_kgpm3 * speed * speed * g.wing_area_m2)
+    alphas = np.linspace(aero.alpha_zero_lift_rad, aero.alpha_stall_rad, 400)
+    cl, _, slope = aero.coefficients_and_lift_slope(alphas)
+    above = np.nonzero(cl >= cl_ref)[0]
+    i = int(above[0]) if above.size else 0          # heavier than the polar carries: the attached-flow slope
+    return float(slope[i]) if slope[i] > 0.0 else float(np.max(slope))
+
+
 def elevator_trim(d: SixDofParams, alpha):
     """The deflection that zeroes the pitching moment at ``alpha`` with q = 0 [rad]."""
     return -(d.Cm_0 + d.Cm_alpha * alpha) / d.Cm_de
@@ -90,12 +104,8 @@ class SixDofPlant:
         self.ixx, self.iyy, self.izz = g.inertia_kgm2
         self.ixz = d.inertia_xz_kgm2
         self.det = self.ixx * self.izz - self.ixz ** 2
-        if min(self.ixx, self.iyy, self.izz) <= 0.0 or self.det <= 0.0:
-            from saos_companion.params import ConfigError
-            raise ConfigError([f"plant {cfg.name}: geometry.inertia_kgm2 and sixdof.inertia_xz_kgm2 do not form a "
-                               "positive-definite inertia (the 6-DOF plant needs Ixx, Iyy, Izz > 0, Ixx Izz > Ixz^2)"])
         self.throw = np.array(d.max_deflection_rad)[:, None]
-        self.linear_slope = float(aero.coefficients_and_lift_slope(np.zeros(1))[2][0])   # attached-flow slope
+        self.reference_slope = reference_lift_slope(cfg, aero)
         self.state = state if isinstance(state, SixDofState) else SixDofState.from_point_mass(state)
         n = len(self.state.x)
         self.autopilot = AttitudeLoop(cfg.attitude_loop, cfg.inner_loop, n)
@@ -109,7 +119,7 @@ class SixDofPlant:
         """Surfaces and the autopilot's trims set for the current state in ``wind`` (a trimmed aircraft)."""
         s = self.state
         flow = self._flow(s, wind)
-        s.elevator = elevator_trim(self.d, flow.alpha)
+        s.elevator = np.clip(elevator_trim(self.d, flow.alpha), -self.throw[1], self.throw[1])
         s.aileron = np.zeros_like(s.x)
         s.rudder = np.zeros_like(s.x)
         self.autopilot.trim[1] = -s.elevator / self.throw[1]
@@ -160,15 +170,15 @@ class SixDofPlant:
                                  self.prop_coeff * speed2 * fade, s.thrust_n / self.mass)
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         # moments: dimensionless in stability axes, then body axes
-        damping_scale = np.clip(lift_slope / self.linear_slope, -0.5, 1.0)   # roll damping collapses at stall
+        damping_scale = np.clip(lift_slope / self.reference_slope, -0.5, 1.0)   # roll damping collapses at stall
         cl_roll = (d.Cl_beta * beta + d.Cl_p * damping_scale * p_s * b2v + (d.Cl_r_0 + d.Cl_r_per_CL * cl_polar)
                    * r_s * b2v + d.Cl_da * s.aileron + d.Cl_dr * s.rudder)
         cn_yaw = (d.Cn_beta * beta + d.Cn_p_per_CL * cl_polar * p_s * b2v + d.Cn_r * r_s * b2v
-                  + d.Cn_da_per_CL * cl_polar * s.aileron + d.Cn_dr * s.rudder)
+                  + d.Cn_da_per_CL * cl_polar * s.aileron + d.Cn_dr * s.rudder + self.heading_moment)
         cm = (d.Cm_0 + d.Cm_alpha * alpha + (d.Cm_q + d.Cm_alphadot) * q_hat + d.Cm_de * s.elevator)
         qs = qv2 * self.mass                 # dynamic pressure x S [N]
         roll_moment = qs * self.span * (cl_roll * ca - cn_yaw * sa)
-        yaw_moment = qs * self.span * (cl_roll * sa + cn_yaw * ca + self.heading_moment)
+        yaw_moment = qs * self.span * (cl_roll * sa + cn_yaw * ca)
         pitch_moment = qs * self.chord * cm
         a_roll = roll_moment + (self.iyy - self.izz) * q * r + self.ixz * p * q
         a_yaw = yaw_moment + (self.ixx - self.iyy) * p * q - self.ixz * q * r
