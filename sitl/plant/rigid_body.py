@@ -31,7 +31,7 @@ from saos_companion.control.frames import quat_from_zxy, zxy_from_quat, zyx_from
 from .aero import PlantAero
 from .attitude_loop import AttitudeLoop
 from .config import PlantConfig, SixDofParams
-from .point_mass import Axes, Outputs, PlantState, fill_translational
+from .point_mass import GRAVITY_MPS2, Axes, Outputs, PlantState, fill_translational
 
 MIN_RATE_SPEED_MPS = 1.0      # the dimensionless rates p b/2V... are taken at no less than this airspeed
 
@@ -42,7 +42,7 @@ def reference_lift_slope(cfg: PlantConfig, aero: PlantAero) -> float:
     roll damping follows the local slope of the polar away from it (down to collapse at stall)."""
     g = cfg.geometry
     speed = cfg.attitude_loop.airspeed_trim_mps
-    cl_ref = g.mass_kg * 9.80665 / (0.5 * cfg.aero.air_density_kgpm3 * speed * speed * g.wing_area_m2)
+    cl_ref = g.mass_kg * GRAVITY_MPS2 / (0.5 * cfg.aero.air_density_kgpm3 * speed * speed * g.wing_area_m2)
     alphas = np.linspace(aero.alpha_zero_lift_rad, aero.alpha_stall_rad, 400)
     cl, _, slope = aero.coefficients_and_lift_slope(alphas)
     above = np.nonzero(cl >= cl_ref)[0]
@@ -83,6 +83,7 @@ class _Flow:
     """Air data and body axes of one evaluation (kept for the moments and the autopilot)."""
 
     rot: tuple          # R body -> NED, rot[i][j]
+    va: tuple           # air-relative velocity, NED
     speed: np.ndarray
     alpha: np.ndarray
     beta: np.ndarray
@@ -143,8 +144,7 @@ class SixDofPlant:
         speed = np.sqrt(u * u + v * v + w * w)
         alpha = np.arctan2(w, u)
         beta = np.arcsin(np.clip(v / np.maximum(speed, 1e-6), -1.0, 1.0))
-        self._va = (van, vae, vad)
-        return _Flow(rot, speed, alpha, beta)
+        return _Flow(rot, (van, vae, vad), speed, alpha, beta)
 
     def accelerations(self, s: SixDofState, wind) -> Outputs:
         """Kinematic NED acceleration, specific force, air data, and (kept) the angular acceleration."""
@@ -166,7 +166,7 @@ class SixDofPlant:
         fade = np.clip(1.0 - throttle / self.cfg.propulsion.propeller_drag_fade_throttle, 0.0, 1.0)
         axes = Axes((rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1]),
                     (rot[0][2], rot[1][2], rot[2][2]))
-        out = fill_translational(self.outputs, axes, self._va, 1.0 / np.maximum(speed, 1e-6), qv2, cl, cd, cy,
+        out = fill_translational(self.outputs, axes, flow.va, 1.0 / np.maximum(speed, 1e-6), qv2, cl, cd, cy,
                                  self.prop_coeff * speed2 * fade, s.thrust_n / self.mass)
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         # moments: dimensionless in stability axes, then body axes
