@@ -6,8 +6,8 @@ attitude + throttle command), so the batch, the MAVLink SITL and the search stud
 Forces: the point mass's (the polar's lift perpendicular to the airflow in the body x-z plane, drag
 along it, the propeller's drag at low throttle, thrust along body x, gravity) plus pitch-rate and
 elevator lift and the side force CY_beta beta + CY_r r + CY_dr dr. Moments in stability axes: roll
-(dihedral Cl_beta, damping Cl_p scaled by the polar's local lift slope so it collapses at stall,
-Cl_r, ailerons, rudder), pitch (Cm_0 + Cm_alpha alpha, damping, elevator), yaw (weathervane
+(dihedral Cl_beta, damping Cl_p scaled by the polar's lift slope relative to its slope at the
+derivatives' reference point, so it collapses at stall, Cl_r, ailerons, rudder), pitch (Cm_0 + Cm_alpha alpha, damping, elevator), yaw (weathervane
 Cn_beta, Cn_p, damping Cn_r, adverse aileron yaw, rudder); Euler's equations with Ixz.
 
 Steady-state agreement with the point mass: the polar is the *trimmed* aircraft's lift curve, so
