@@ -116,13 +116,12 @@ def cmd_log(args: argparse.Namespace) -> int:
     return run_log_command(args, out)
 
 
-def _add_flight_setup_args(p: argparse.ArgumentParser) -> None:
+def _add_flight_setup_args(p: argparse.ArgumentParser, plant_models: Sequence[str]) -> None:
     """Which aircraft flies in which wind: the batch simulations' common choice."""
-    from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES
     p.add_argument("--aircraft", help="controller's aircraft file (default eclipson_c)")
     p.add_argument("--plant", help="simulated aircraft file (default: same name as --aircraft)")
     p.add_argument("--wind", help="wind file (default ojf_ramp)")
-    p.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default=argparse.SUPPRESS,
+    p.add_argument("--plant-model", choices=plant_models, default=argparse.SUPPRESS,
                    help="simulated aircraft: point_mass (default) or sixdof (rigid body + emulated autopilot)")
 
 
@@ -181,7 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     smap.set_defaults(func=cmd_sitl_map)
     ssearch = sitl_sub.add_parser("search", help="the position search's study: from starts outside the zero-throttle "
                                                  "region, how often and how fast BASE and SAOS find it")
-    _add_flight_setup_args(ssearch)
+    _add_flight_setup_args(ssearch, PLANT_MODEL_CHOICES)
     ssearch.add_argument("--starts", type=int, help="starts per bad place (default 20)")
     ssearch.add_argument("--duration", type=float, help="seconds per run (default 240)")
     ssearch.add_argument("--seed", type=int, help="seed (default 1)")
@@ -238,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=cmd_log)
 
     sweep = sub.add_parser("sweep", help="the paper's ablation: presets x random references, batched in-process")
-    _add_flight_setup_args(sweep)
+    _add_flight_setup_args(sweep, PLANT_MODEL_CHOICES)
     sweep.add_argument("--presets", help="comma-separated presets or 'all' (default all six)")
     sweep.add_argument("--axes", help="reduced variant: yz, xy, both (default: the aircraft file's)")
     sweep.add_argument("--refs", type=int, help="number of reference positions (default 300)")

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .plant import PLANT_MODELS
 from .plant.aero import PlantAero
 from .plant.config import PlantConfig
 from .plant.trim import excess_updraft, zero_throttle_aoa
@@ -85,7 +86,7 @@ def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: flo
     inside = np.asarray(wind.inside(x.ravel(), y.ravel(), z.ravel())).reshape(A.shape)
     excess = np.where(inside, excess, np.nan)
     elevator = None
-    if plant_model not in ("point_mass", "sixdof"):
+    if plant_model not in PLANT_MODELS:
         raise ValueError(f"unknown plant model {plant_model!r}")
     if plant_model == "sixdof":
         from .plant.rigid_body import elevator_trim

@@ -21,6 +21,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from .plant import PLANT_MODELS
+
 CASES: list[tuple[str, dict[str, Any]]] = [
     ("default", {}),
     ("heading disturbance 4 deg", {"plant.inner_loop.heading_disturbance_deg": 4.0}),
@@ -55,7 +57,7 @@ CASES: list[tuple[str, dict[str, Any]]] = [
     # a check of the AoA model's larger gain on the 6-DOF: a stiffer pitch loop (smaller tracking error)
     ("pitch-rate integrator 0.5 (FW_PR_I)", {"plant.attitude_loop.pitch_rate_gains": [0.08, 0.5, 0.50]}),
 ]
-PLANTS = ("point_mass", "sixdof")
+PLANTS = PLANT_MODELS
 COLUMNS = ("case", "plant", "preset", "variant", "runs", "converged_pct", "diverged_pct", "diverged_std",
            "diverged_stall", "diverged_left", "mean_std_m", "mean_throttle_pct", "rms_roll_deg", "rms_lateral_mm",
            "reduced_pct", "offset_along_cm", "offset_across_cm", "offset_up_cm", "wall_s")

@@ -9,6 +9,8 @@ from typing import Any
 from saos_companion.config import load_config_file, resolve_config_path
 from saos_companion.params import ConfigError, param, section
 
+from ..plant import PLANT_MODELS
+
 
 @dataclass(frozen=True)
 class LinkParams:
@@ -75,7 +77,7 @@ class SitlConfig:
                                                     "trim, held by the autopilot", "m")
     plant_rate_hz: float = param(300.0, "plant integration rate", "Hz", min=250.0, max=2000.0)
     plant_model: str = param("point_mass", "the simulated aircraft: point mass with an attitude response, or the "
-                             "6-DOF rigid body flown by an emulated autopilot", choices=("point_mass", "sixdof"))
+                             "6-DOF rigid body flown by an emulated autopilot", choices=PLANT_MODELS)
     yaw_mode: str = param("", "6-DOF: how the emulated autopilot flies yaw (default: the flavour's own: PX4 turn "
                           "coordination, ArduPlane rudder mix; heading_hold; plant: the plant file's "
                           "attitude_loop.yaw_mode)", choices=("", "plant", "coordinated", "heading_hold", "rudder_mix"))

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .aero import PlantAero
-from .config import PlantConfig
+from .config import PlantConfig, PropulsionParams
 
 GRAVITY_MPS2 = 9.80665
 
@@ -84,6 +84,13 @@ def body_axes(roll, pitch, yaw) -> Axes:
     return Axes(xb, yb, zb)
 
 
+def propeller_drag(prop: PropulsionParams, prop_coeff: float, speed2, thrust_n):
+    """The windmilling or stopped propeller's drag per unit mass (``prop_coeff`` x V^2), fading out
+    linearly until the throttle reaches ``propeller_drag_fade_throttle``."""
+    throttle = thrust_n / prop.thrust_max_n
+    return prop_coeff * speed2 * np.clip(1.0 - throttle / prop.propeller_drag_fade_throttle, 0.0, 1.0)
+
+
 def fill_translational(out: Outputs, axes: Axes, va, inv_speed, qv2, cl, cd, cy, prop_drag, thrust) -> Outputs:
     """The forces both plants share, into ``out``: lift ``qv2 cl`` perpendicular to the air-relative
     velocity ``va`` in the body x-z plane, drag ``qv2 cd`` + the propeller's ``prop_drag`` along it,
@@ -142,10 +149,9 @@ class PointMassPlant:
         alpha = np.arctan2(w, u)
         beta = np.arcsin(np.clip(v * inv_speed, -1.0, 1.0))
         cl, cd = self.aero.coefficients(alpha)
-        throttle = s.thrust_n / self.cfg.propulsion.thrust_max_n
-        fade = np.clip(1.0 - throttle / self.cfg.propulsion.propeller_drag_fade_throttle, 0.0, 1.0)
         out = fill_translational(self.outputs, ax_b, (van, vae, vad), inv_speed, self.q_coeff * speed2, cl, cd,
-                                 self.aero.side_force_per_rad * beta, self.prop_coeff * speed2 * fade,
+                                 self.aero.side_force_per_rad * beta,
+                                 propeller_drag(self.cfg.propulsion, self.prop_coeff, speed2, s.thrust_n),
                                  s.thrust_n / self.mass)
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         return out

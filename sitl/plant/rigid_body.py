@@ -31,7 +31,7 @@ from saos_companion.control.frames import quat_from_zxy, zxy_from_quat, zyx_from
 from .aero import PlantAero
 from .attitude_loop import AttitudeLoop
 from .config import PlantConfig, SixDofParams
-from .point_mass import GRAVITY_MPS2, Axes, Outputs, PlantState, fill_translational
+from .point_mass import GRAVITY_MPS2, Axes, Outputs, PlantState, fill_translational, propeller_drag
 
 MIN_RATE_SPEED_MPS = 1.0      # the dimensionless rates p b/2V... are taken at no less than this airspeed
 
@@ -112,6 +112,8 @@ class SixDofPlant:
         self.autopilot = AttitudeLoop(cfg.attitude_loop, cfg.inner_loop, n)
         self.outputs = Outputs(*(np.zeros(n) for _ in range(9)))
         self.heading_moment = np.zeros(n)
+        # with heading hold the disturbance offsets the held heading; otherwise it is a yaw moment
+        self.holds_heading = cfg.attitude_loop.yaw_mode == "heading_hold"
         self.trim_to(wind)
 
     # --- trim ----------------------------------------------------------------------------------
@@ -162,12 +164,11 @@ class SixDofPlant:
         cl = cl_polar + d.CL_q * q_hat + d.CL_de * (s.elevator - elevator_trim(d, alpha))
         cy = self.aero.side_force_per_rad * beta + d.CY_r * r_s * b2v + d.CY_dr * s.rudder
         qv2 = self.q_coeff * speed2            # dynamic pressure x S / m
-        throttle = s.thrust_n / self.cfg.propulsion.thrust_max_n
-        fade = np.clip(1.0 - throttle / self.cfg.propulsion.propeller_drag_fade_throttle, 0.0, 1.0)
         axes = Axes((rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1]),
                     (rot[0][2], rot[1][2], rot[2][2]))
         out = fill_translational(self.outputs, axes, flow.va, 1.0 / np.maximum(speed, 1e-6), qv2, cl, cd, cy,
-                                 self.prop_coeff * speed2 * fade, s.thrust_n / self.mass)
+                                 propeller_drag(self.cfg.propulsion, self.prop_coeff, speed2, s.thrust_n),
+                                 s.thrust_n / self.mass)
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         # moments: dimensionless in stability axes, then body axes
         damping_scale = np.clip(lift_slope / self.reference_slope, -0.5, 1.0)   # roll damping collapses at stall
@@ -194,14 +195,14 @@ class SixDofPlant:
         """Advance every active row by ``dt`` under the attitude + throttle command (ZXY Euler)."""
         s = self.state
         ap = self.autopilot
-        if heading_error is not None and self.cfg.attitude_loop.yaw_mode != "heading_hold":
+        if heading_error is not None and not self.holds_heading:
             # a yaw moment that weathervanes the aircraft by heading_error (Cn_beta beta + this = 0)
             self.heading_moment = self.d.Cn_beta * heading_error
         out = self.accelerations(s, wind)
         attitude = zyx_from_quat(s.qw, s.qx, s.qy, s.qz)
         rates = np.stack([s.roll_rate, s.pitch_rate, s.yaw_rate])
         rate_sp = ap.rate_setpoints(roll_cmd, pitch_cmd, yaw_cmd, attitude, out.airspeed_mps,
-                                    heading_error if self.cfg.attitude_loop.yaw_mode == "heading_hold" else None)
+                                    heading_error if self.holds_heading else None)
         u = ap.surfaces(rate_sp, rates, out.airspeed_mps, dt, active)
         target = np.stack([u[0], -u[1], -u[2]]) * self.throw
         current = np.stack([s.aileron, s.elevator, s.rudder])
