@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 from saos_companion.cli import main
+from saos_companion.config import resolve_config_path
+from saos_companion.runtime.config import load_companion_config
 from saos_companion.runtime.commands import free_udp_port
 
 SAOS = [sys.executable, "-m", "saos_companion.cli"]
@@ -28,12 +32,33 @@ def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
     port = free_udp_port()
     sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "60"])
     try:
-        run = subprocess.Popen(SAOS + ["run", "--connection", f"udpout:127.0.0.1:{port}", "--engage", "request",
-                                       "--engage-now", "--no-view", "--log-dir", str(tmp_path)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(7.0)
-        run.send_signal(signal.SIGTERM)
-        out, err = run.communicate(timeout=10)
+        # two processes on one (virtual) machine that freezes for ~0.1 s now and then: the staleness
+        # checks get the demo's room (0.25 s; the default 0.1 s is for a companion computer)
+        config = tmp_path / "companion.yaml"
+        default = resolve_config_path("default", "companion").read_text()
+        config.write_text(default.replace("telemetry_timeout_s: 0.1", "telemetry_timeout_s: 0.25")
+                          .replace("pose_timeout_s: 0.1", "pose_timeout_s: 0.25"))
+        assert load_companion_config(config).safety.pose_timeout_s == 0.25
+        err_path = tmp_path / "stderr.txt"
+        with open(err_path, "w") as err_file:
+            run = subprocess.Popen(SAOS + ["run", "--config", str(config), "--connection", f"udpout:127.0.0.1:{port}",
+                                           "--engage", "request", "--engage-now", "--no-view",
+                                           "--log-dir", str(tmp_path)],
+                                   stdout=subprocess.PIPE, stderr=err_file, text=True,
+                                   env={**os.environ, "PYTHONUNBUFFERED": "1"})
+            lines: list[str] = []
+            reader = threading.Thread(target=lambda: lines.extend(run.stdout), daemon=True)
+            reader.start()
+            # start-up (imports, the SITL's first telemetry) takes 2 s here and more on a loaded machine:
+            # stop it once it flies, not after a fixed time
+            end = time.monotonic() + 30.0
+            while time.monotonic() < end and not any("-> ENGAGED" in line for line in lines):
+                time.sleep(0.05)
+            time.sleep(1.0)                                   # a second of flight with the log open
+            run.send_signal(signal.SIGTERM)
+            run.wait(timeout=10)
+            reader.join(timeout=5)
+        out, err = "".join(lines), err_path.read_text()
         assert run.returncode == 0, err
         assert "ENGAGED" in out and "hover per preset" in out and "Traceback" not in err
         from saos_companion.flightlog.reader import open_log

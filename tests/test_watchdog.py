@@ -40,9 +40,25 @@ class FakeSystemd:
     def times(self, line: str) -> list[float]:
         return [t for t, text in self.got if text == line]
 
+    def wait_for(self, line: str, timeout_s: float) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if self.times(line):
+                return True
+            time.sleep(0.01)
+        return False
+
     def close(self):
         self.stop.set()
         self.thread.join()
+        # a datagram that arrived as the listener saw the stop flag is still queued: keep it
+        self.sock.setblocking(False)
+        while True:
+            try:
+                data = self.sock.recv(4096)
+            except (BlockingIOError, InterruptedError):
+                break
+            self.got.extend((time.monotonic(), line) for line in data.decode().splitlines())
         self.sock.close()
 
 
@@ -92,8 +108,11 @@ def test_the_flying_loop_pings_and_a_hung_loop_goes_silent(tmp_path):
     try:
         f = Flight("px4")
         # replace the companion's notifier with ours before its loop's first tick matters
-        # (1 s: this machine itself stalls a sleeping loop by up to ~0.25 s now and then)
-        f.comp.watchdog = LoopWatchdog(systemd.notifier(1.0), f.comp.period_ns, f.comp._status_line)
+        # (1 s: this machine itself stalls a sleeping loop by up to ~0.25 s now and then). This test is
+        # about a hang; withholding pings from a late loop is the test above, on exact timing: here a
+        # loaded test machine making a tenth of the ticks late must not count (on_time_share 0)
+        f.comp.watchdog = LoopWatchdog(systemd.notifier(1.0), f.comp.period_ns, f.comp._status_line,
+                                       on_time_share=0.0)
         assert f.wait_for(lambda: engaged(f), 8.0)
         time.sleep(2.2)
         ready, pings = systemd.times("READY=1"), systemd.times("WATCHDOG=1")
@@ -118,5 +137,8 @@ def test_the_flying_loop_pings_and_a_hung_loop_goes_silent(tmp_path):
         release.set()
         if f is not None:
             f.close()
+            # the loop thread sends it on its way out, which on a loaded machine can be the last
+            # thing before close() returns: give the listener a moment before shutting it
+            systemd.wait_for("STOPPING=1", 2.0)
         systemd.close()
-    assert systemd.times("STOPPING=1")                      # the orderly stop says so
+    assert systemd.times("STOPPING=1"), f"no STOPPING=1; notifier send errors: {f.comp.watchdog.notifier.send_errors}"
