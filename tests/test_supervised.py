@@ -157,7 +157,8 @@ def test_killed_restarted_and_hung_companion_under_a_supervisor(tmp_path):
         first_log, second_log = sorted(logs.glob("*.mcap"), key=lambda p: p.stat().st_mtime)[:2]
         log = open_log(first_log)
         assert log.truncated and log.topic("/control/setpoint")
-        assert (killed_ns - max(m.log_time_ns for m in log.messages)) / 1e9 <= 1.0
+        # a sync each second (FLUSH_S), plus what was still in the writer's queue: as test_flightlog
+        assert (killed_ns - max(m.log_time_ns for m in log.messages)) / 1e9 <= 1.1
 
         # the restarted run: its first setpoint after fresh pose, attitude and IMU, all received after the kill
         log2 = open_log(second_log)

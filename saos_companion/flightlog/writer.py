@@ -245,10 +245,14 @@ class FlightLog:
                 else:                            # nothing queued: sleep until the loop's next window
                     self.wake.wait(0.05)
                     self.wake.clear()
-                if time.monotonic() >= next_flush:
+                now = time.monotonic()
+                if now >= next_flush:
                     self._report_drops()
                     self._sync()
-                    next_flush = time.monotonic() + self.flush_s
+                    # on a fixed schedule, so the time a sync takes does not stretch what a crash loses
+                    next_flush += self.flush_s
+                    if next_flush <= now:            # fell behind (a long stall): no burst of syncs
+                        next_flush = now + self.flush_s
             except Exception as exc:     # a disk error must not take the flight down: stop logging, say so
                 self.error = f"{type(exc).__name__}: {exc}"
                 self.closed = True
