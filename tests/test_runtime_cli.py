@@ -31,6 +31,7 @@ def test_demo_flies_base_then_saos_and_reports(tmp_path):
 def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
     port = free_udp_port()
     sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "60"])
+    run = None
     try:
         # two processes on one (virtual) machine that freezes for ~0.1 s now and then: the staleness
         # checks get the demo's room (0.25 s; the default 0.1 s is for a companion computer)
@@ -65,6 +66,9 @@ def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
         log = open_log(next(tmp_path.glob("*.mcap")))
         assert not log.truncated and log.topic("/control/setpoint")      # closed with its summary
     finally:
+        if run is not None and run.poll() is None:           # it did not stop on SIGTERM: do not leave it
+            run.kill()
+            run.wait(timeout=5)
         sitl.terminate()
         sitl.wait(timeout=5)
 
