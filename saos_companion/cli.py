@@ -143,14 +143,14 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--aircraft", default="eclipson_c", help="aircraft file or bundled name")
     example.set_defaults(func=cmd_example)
 
-    from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES    # the SITL's own commands (light import)
+    from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES, YAW_MODES    # the SITL's own commands (light import)
     sitl = sub.add_parser("sitl", help="the simulated autopilot over MAVLink (default), the feasible-soaring map, "
                                        "simulator tunables")
     sitl.add_argument("--config", default="default", help="SITL file or bundled name (configs/sitl)")
     sitl.add_argument("--flavour", choices=("px4", "ardupilot"), help="autopilot behaviour (default: the file's)")
     sitl.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES,
                       help="simulated aircraft: point_mass or sixdof (default: the file's)")
-    sitl.add_argument("--yaw-mode", choices=("coordinated", "heading_hold", "rudder_mix", "plant"),
+    sitl.add_argument("--yaw-mode", choices=(*YAW_MODES, "plant"),
                       help="6-DOF: how the emulated autopilot flies yaw (default: the flavour's own; plant: the "
                            "plant file's attitude_loop.yaw_mode)")
     sitl.add_argument("--port", type=int, help="UDP port for the companion (default 14540)")

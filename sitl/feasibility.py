@@ -82,12 +82,12 @@ def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: flo
     shift = A - (px * c + py * s)
     x, y, z = px + shift * c, py + shift * s, pz - H
     wn, we, wd = wind.components(0.0, x.ravel(), y.ravel(), z.ravel())
+    if plant_model not in PLANT_MODELS:
+        raise ValueError(f"unknown plant model {plant_model!r}")
     excess = excess_updraft(plant, aero, (wn, we, wd)).reshape(A.shape)
     inside = np.asarray(wind.inside(x.ravel(), y.ravel(), z.ravel())).reshape(A.shape)
     excess = np.where(inside, excess, np.nan)
     elevator = None
-    if plant_model not in PLANT_MODELS:
-        raise ValueError(f"unknown plant model {plant_model!r}")
     if plant_model == "sixdof":
         from .plant.rigid_body import elevator_trim
         alpha, _ = zero_throttle_aoa(plant, aero, (wn, we, wd))

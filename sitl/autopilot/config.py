@@ -9,7 +9,7 @@ from typing import Any
 from saos_companion.config import load_config_file, resolve_config_path
 from saos_companion.params import ConfigError, param, section
 
-from ..plant import PLANT_MODELS
+from ..plant import PLANT_MODELS, YAW_MODES
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ class SitlConfig:
                              "6-DOF rigid body flown by an emulated autopilot", choices=PLANT_MODELS)
     yaw_mode: str = param("", "6-DOF: how the emulated autopilot flies yaw (default: the flavour's own: PX4 turn "
                           "coordination, ArduPlane rudder mix; heading_hold; plant: the plant file's "
-                          "attitude_loop.yaw_mode)", choices=("", "plant", "coordinated", "heading_hold", "rudder_mix"))
+                          "attitude_loop.yaw_mode)", choices=("", "plant", *YAW_MODES))
     setpoint_timeout_s: float = param(0.0, "override of the flavour's setpoint-loss timeout (0: the flavour's: "
                                       "PX4 COM_OF_LOSS_T 1 s, ArduPlane 3 s)", "s", min=0.0, max=60.0)
     start_mode: str = param("", "mode at start (default: the flavour's hold/loiter mode)")

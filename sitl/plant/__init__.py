@@ -10,7 +10,9 @@ with the controller's attitude command (ZXY Euler angles) and throttle:
 
 from __future__ import annotations
 
-PLANT_MODELS = ("point_mass", "sixdof")     # light on purpose: the CLI imports it to build its parser
+# light on purpose: the CLI imports these to build its parser
+PLANT_MODELS = ("point_mass", "sixdof")
+YAW_MODES = ("coordinated", "heading_hold", "rudder_mix")   # how the 6-DOF's emulated autopilot flies yaw
 
 
 def build_plant(model: str, cfg, aero, state, wind_at_start):

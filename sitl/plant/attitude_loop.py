@@ -21,8 +21,8 @@ import numpy as np
 from saos_companion.control.frames import quat_from_zxy, zyx_from_quat
 
 from .config import AttitudeLoopParams, InnerLoopParams
+from .point_mass import GRAVITY_MPS2
 
-GRAVITY_MPS2 = 9.80665
 COORDINATION_BANK_LIMIT_RAD = math.radians(80.0)   # PX4 fw_yaw_controller's bound on tan(phi)
 
 

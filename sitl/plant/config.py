@@ -20,6 +20,8 @@ from typing import Any
 from saos_companion.config import load_config_file, resolve_config_path
 from saos_companion.params import ConfigError, param, section
 
+from . import YAW_MODES
+
 DEG = math.pi / 180.0
 
 
@@ -147,7 +149,7 @@ class AttitudeLoopParams:
     ArduPlane's roll and pitch loops have the same structure (docs/sixdof_derivatives.md §5)."""
 
     yaw_mode: str = param("coordinated", "yaw: PX4 turn coordination, heading hold, or ArduPlane rudder mix",
-                          choices=("coordinated", "heading_hold", "rudder_mix"))
+                          choices=YAW_MODES)
     roll_time_constant_s: float = param(0.2, "FW_R_TC (PX4 default 0.4; 0.2 is its minimum, nearest the "
                                         "original's INDI)", "s", min=0.02, max=2.0)
     pitch_time_constant_s: float = param(0.2, "FW_P_TC", "s", min=0.02, max=2.0)

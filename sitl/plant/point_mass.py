@@ -84,6 +84,13 @@ def body_axes(roll, pitch, yaw) -> Axes:
     return Axes(xb, yb, zb)
 
 
+def force_coefficients(cfg: PlantConfig) -> tuple[float, float]:
+    """Per kg and per V^2 [1/m]: the wing's 0.5 rho S / m (times a force coefficient) and the windmilling
+    or stopped propeller's 0.5 rho A_disk CD_prop / m — one definition for both plants and the trim."""
+    g, prop, rho = cfg.geometry, cfg.propulsion, cfg.aero.air_density_kgpm3
+    return 0.5 * rho * g.wing_area_m2 / g.mass_kg, 0.5 * rho * prop.disk_area_m2 * prop.propeller_drag_coefficient / g.mass_kg
+
+
 def propeller_drag(prop: PropulsionParams, prop_coeff: float, speed2, thrust_n):
     """The windmilling or stopped propeller's drag per unit mass (``prop_coeff`` x V^2), fading out
     linearly until the throttle reaches ``propeller_drag_fade_throttle``."""
@@ -125,10 +132,7 @@ class PointMassPlant:
     def __post_init__(self):
         g = self.cfg.geometry
         self.mass = g.mass_kg
-        self.q_coeff = 0.5 * self.cfg.aero.air_density_kgpm3 * g.wing_area_m2 / g.mass_kg   # per V^2, per kg
-        prop = self.cfg.propulsion
-        self.prop_coeff = (0.5 * self.cfg.aero.air_density_kgpm3 * prop.disk_area_m2
-                           * prop.propeller_drag_coefficient / g.mass_kg)
+        self.q_coeff, self.prop_coeff = force_coefficients(self.cfg)
         il = self.cfg.inner_loop
         self.wn2 = tuple(w * w for w in il.natural_frequency_radps)
         self.two_zeta_wn = tuple(2.0 * z * w for z, w in zip(il.damping_ratio, il.natural_frequency_radps))

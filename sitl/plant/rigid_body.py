@@ -31,7 +31,8 @@ from saos_companion.control.frames import quat_from_zxy, zxy_from_quat, zyx_from
 from .aero import PlantAero
 from .attitude_loop import AttitudeLoop
 from .config import PlantConfig, SixDofParams
-from .point_mass import GRAVITY_MPS2, Axes, Outputs, PlantState, fill_translational, propeller_drag
+from .point_mass import (GRAVITY_MPS2, Axes, Outputs, PlantState, fill_translational, force_coefficients,
+                         propeller_drag)
 
 MIN_RATE_SPEED_MPS = 1.0      # the dimensionless rates p b/2V... are taken at no less than this airspeed
 
@@ -40,9 +41,8 @@ def reference_lift_slope(cfg: PlantConfig, aero: PlantAero) -> float:
     """The polar's lift slope at the derivatives' reference point — level flight at the autopilot's trim
     airspeed (the tunnel speed) — against which Cl_p is scaled: the derivatives hold there, and the
     roll damping follows the local slope of the polar away from it (down to collapse at stall)."""
-    g = cfg.geometry
     speed = cfg.attitude_loop.airspeed_trim_mps
-    cl_ref = g.mass_kg * GRAVITY_MPS2 / (0.5 * cfg.aero.air_density_kgpm3 * speed * speed * g.wing_area_m2)
+    cl_ref = GRAVITY_MPS2 / (force_coefficients(cfg)[0] * speed * speed)
     alphas = np.linspace(aero.alpha_zero_lift_rad, aero.alpha_stall_rad, 400)
     cl, _, slope = aero.coefficients_and_lift_slope(alphas)
     above = np.nonzero(cl >= cl_ref)[0]
@@ -98,10 +98,7 @@ class SixDofPlant:
         self.d = d
         self.mass = g.mass_kg
         self.span, self.chord = g.span_m, g.chord_m
-        self.q_coeff = 0.5 * cfg.aero.air_density_kgpm3 * g.wing_area_m2 / g.mass_kg   # per V^2, per kg
-        prop = cfg.propulsion
-        self.prop_coeff = (0.5 * cfg.aero.air_density_kgpm3 * prop.disk_area_m2
-                           * prop.propeller_drag_coefficient / g.mass_kg)
+        self.q_coeff, self.prop_coeff = force_coefficients(cfg)
         self.ixx, self.iyy, self.izz = g.inertia_kgm2
         self.ixz = d.inertia_xz_kgm2
         self.det = self.ixx * self.izz - self.ixz ** 2

@@ -21,7 +21,7 @@ import numpy as np
 
 from .aero import PlantAero
 from .config import PlantConfig
-from .point_mass import GRAVITY_MPS2
+from .point_mass import GRAVITY_MPS2, force_coefficients
 
 BISECTION_STEPS = 48
 ALPHA_LOW_RAD = -0.3
@@ -53,9 +53,8 @@ class _Balance:
     def __init__(self, cfg: PlantConfig, aero: PlantAero):
         g = cfg.geometry
         self.aero = aero
-        self.q_coeff = 0.5 * cfg.aero.air_density_kgpm3 * g.wing_area_m2 / g.mass_kg
+        self.q_coeff, self.prop_coeff = force_coefficients(cfg)
         prop = cfg.propulsion
-        self.prop_coeff = 0.5 * cfg.aero.air_density_kgpm3 * prop.disk_area_m2 * prop.propeller_drag_coefficient / g.mass_kg
         self.fade_thrust = prop.propeller_drag_fade_throttle * prop.thrust_max_n / g.mass_kg
         self.mass = g.mass_kg
 
