@@ -84,7 +84,7 @@ def baseline(n: int) -> float:
 
 
 def loop(port: int, seconds: float, with_log: bool) -> dict:
-    cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "rate_hz": 500.0,
+    cfg = load_companion_config("default", {"link.connection": f"udpin:127.0.0.1:{port}", "rate_hz": 500.0,
                                             "engage.mode": "request"})
     with tempfile.TemporaryDirectory() as d:
         log = FlightLog(os.path.join(d, "l.mcap")) if with_log else None
@@ -123,7 +123,7 @@ def main() -> None:
     t.add_row("baseline: encode + mcap add_message on one thread", f"{base / 1000:.0f} k", "", "", "1.00x")
     console.print(t)
     port = free_udp_port()
-    sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--port", str(port), "--gcs-port",
+    sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--port", str(port), "--local-port", "0", "--gcs-port",
                              "0", "--quiet"])
     try:
         loop(port, 2.0, False)                # warm-up while the SITL finishes starting

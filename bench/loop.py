@@ -29,7 +29,7 @@ from saos_companion.runtime.supervisor import State
 
 
 def companion(port: int, rate: float, trigger: str = "deadline") -> Companion:
-    c = Companion(load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "rate_hz": rate,
+    c = Companion(load_companion_config("default", {"link.connection": f"udpin:127.0.0.1:{port}", "rate_hz": rate,
                                                     "engage.mode": "request", "loop.trigger": trigger}))
     c.request_engage()
     end = time.monotonic() + 10
@@ -61,7 +61,7 @@ def main() -> None:
     args = ap.parse_args()
     console = Console(width=150)
     port = free_udp_port()
-    sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--port", str(port), "--gcs-port", "0",
+    sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--port", str(port), "--local-port", "0", "--gcs-port", "0",
                              "--quiet"])
     try:
         warm = companion(port, 100.0)     # let the SITL process finish starting before anything is measured

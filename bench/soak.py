@@ -127,9 +127,10 @@ def main() -> int:
     port, gcs_port = free_udp_port(), free_udp_port()
     work = Path(tempfile.mkdtemp(prefix="saos-soak-"))
     cfg = work / "companion.yaml"
-    cfg.write_text(f"link:\n  connection: udpout:127.0.0.1:{port}\nrate_hz: {args.rate}\nengage:\n  mode: auto\n"
+    cfg.write_text(f"link:\n  connection: udpin:127.0.0.1:{port}\nrate_hz: {args.rate}\nengage:\n  mode: auto\n"
                    "  reengage: true\nsafety:\n  telemetry_timeout_s: 0.25\n  pose_timeout_s: 0.25\n")
-    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", str(gcs_port), "--quiet",
+    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--local-port", "0", "--gcs-port", str(gcs_port),
+                                    "--gcs-local-port", "0", "--quiet",
                                     "--duration", str(seconds + 60)] + faults(args.minutes))
     comp = subprocess.Popen(SAOS + ["run", "--config", str(cfg), "--no-view", "--log-dir", str(work),
                                     "--duration", str(seconds)], stdout=(work / "companion.txt").open("w"),

@@ -153,9 +153,15 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--yaw-mode", choices=(*YAW_MODES, "plant"),
                       help="6-DOF: how the emulated autopilot flies yaw (default: the flavour's own; plant: the "
                            "plant file's attitude_loop.yaw_mode)")
-    sitl.add_argument("--port", type=int, help="UDP port for the companion (default 14540)")
-    sitl.add_argument("--gcs-port", type=int, help="UDP port for a ground station (default 14550; 0: none)")
-    sitl.add_argument("--bind", help="address to listen on (default 127.0.0.1)")
+    sitl.add_argument("--port", type=int, help="UDP port the vehicle sends its offboard stream to, where the "
+                                               "companion listens (default 14540)")
+    sitl.add_argument("--gcs-port", type=int, help="UDP port the vehicle sends its ground-station stream to "
+                                                   "(default 14550; 0: none)")
+    sitl.add_argument("--local-port", type=int, help="the vehicle's own UDP port of the offboard link (default "
+                                                     "14580; 0: any free one)")
+    sitl.add_argument("--gcs-local-port", type=int, help="the vehicle's own UDP port of the ground-station link "
+                                                         "(default 18570; 0: any free one)")
+    sitl.add_argument("--bind", help="address the vehicle's sockets bind (default 127.0.0.1)")
     sitl.add_argument("--serial", action="store_true", help="serve the companion link on a pseudo-terminal (a "
                                                              "serial port; its path is printed)")
     sitl.add_argument("--loss", type=float, help="fault: packet loss [%%] each direction")

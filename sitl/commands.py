@@ -217,10 +217,11 @@ def run_sitl(args, out: Console) -> int:
     import signal
 
     from .autopilot.config import load_sitl_config
-    from .autopilot.server import SitlServer
+    from .autopilot.server import SitlPortError, SitlServer
     overrides: dict[str, Any] = {}
     for key, value in (("flavour", args.flavour), ("plant_model", args.plant_model), ("yaw_mode", args.yaw_mode),
                        ("link.companion_port", args.port), ("link.gcs_port", args.gcs_port),
+                       ("link.companion_local_port", args.local_port), ("link.gcs_local_port", args.gcs_local_port),
                        ("link.companion_transport", "pty" if args.serial else None),
                        ("link.bind_host", args.bind), ("faults.loss_pct", args.loss), ("faults.latency_ms", args.latency),
                        ("faults.jitter_ms", args.jitter), ("faults.nan_pct", args.nan)):
@@ -247,16 +248,20 @@ def run_sitl(args, out: Console) -> int:
     except OSError as exc:
         if truth is not None:
             truth.close()
-        raise ConfigError([f"saos sitl: cannot open UDP port {cfg.link.companion_port} on {cfg.link.bind_host}: "
-                           f"{exc.strerror or exc}"]) from None
+        raise ConfigError([f"saos sitl: {exc}" if isinstance(exc, SitlPortError)
+                           else f"saos sitl: {exc.strerror or exc}"]) from None
     signal.signal(signal.SIGTERM, lambda *a: server.stop_event.set())
     if server.serial_path is not None:
         print(f"serial {server.serial_path}", flush=True)     # plain, first line: scripts read it
     if not args.quiet:
+        def udp(name: str, remote: int) -> str:
+            host, local = server.local_address(name)
+            return f"udp {host}:{local} -> {cfg.link.remote_host}:{remote}"
         link = (f"serial {server.serial_path} (connect e.g. {server.serial_path},921600)"
-                if server.serial_path else f"udp {cfg.link.bind_host}:{cfg.link.companion_port}")
+                if server.serial_path else f"{udp('companion', cfg.link.companion_port)} (saos run --connection "
+                                           f"udpin:{cfg.link.remote_host}:{cfg.link.companion_port})")
         out.print(f"simulated {cfg.flavour} autopilot, system {cfg.link.system_id}: companion {link}"
-                  + (f", ground station udp {cfg.link.bind_host}:{cfg.link.gcs_port}" if cfg.link.gcs_port else "")
+                  + (f", ground station {udp('gcs', cfg.link.gcs_port)}" if cfg.link.gcs_port else "")
                   + f"; {cfg.aircraft} at {list(cfg.start_ned_m)} m in {cfg.wind}, mode {server.vehicle.mode}")
         if cfg.plant_model == "sixdof":
             out.print(f"6-DOF plant; the emulated autopilot's yaw: {server.vehicle.plant_cfg.attitude_loop.yaw_mode}")

@@ -49,7 +49,8 @@ def _command(kind: str, path: str, tmp_path: Path, key: str | None = None) -> li
         return ["run", "--config", path, "--duration", "0", "--no-view", "--no-log",
                 "--connection", "udpout:127.0.0.1:9"]
     if kind == "sitl":          # no flight: 0 s; free ports, unless the file's link section is the case
-        ports = [] if (key or "").startswith("link.") else ["--gcs-port", "0", "--port", str(_free_udp_port())]
+        ports = [] if (key or "").startswith("link.") else ["--gcs-port", "0", "--port", str(_free_udp_port()),
+                                                                     "--local-port", "0"]
         return ["sitl", "--config", path, "--duration", "0", "--quiet", *ports]
     out = ["--out", str(tmp_path / "map.png"), "--resolution", "0.5"]
     if kind == "plant":

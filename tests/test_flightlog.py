@@ -40,9 +40,9 @@ def flight_log(tmp_path_factory):
     """A 14 s SITL flight with a preset switch at 8 s and the pose lost at 12 s (a failsafe)."""
     folder = tmp_path_factory.mktemp("logs")
     port = free_udp_port()
-    sitl = SitlServer(load_sitl_config("default", {"link.companion_port": port, "link.gcs_port": 0,
+    sitl = SitlServer(load_sitl_config("default", {"link.companion_port": port, "link.companion_local_port": 0, "link.gcs_port": 0,
                                                    "faults.pose_dropout_s": [12.0, 5.0]})).start()
-    cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "engage.mode": "request",
+    cfg = load_companion_config("default", {"link.connection": f"udpin:127.0.0.1:{port}", "engage.mode": "request",
                                             "preset": "BASE", "log.directory": str(folder),
                                             # SITL and companion share this process: room in the timeouts
                                             "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25})
@@ -133,9 +133,9 @@ def test_truncated_anywhere_the_inspector_still_answers(flight_log, tmp_path, ca
 
 def test_sigkill_mid_flight_loses_at_most_a_second_and_recover_completes_it(tmp_path, capsys):
     port = free_udp_port()
-    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "60"])
+    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--local-port", "0", "--gcs-port", "0", "--quiet", "--duration", "60"])
     try:
-        run = subprocess.Popen(SAOS + ["run", "--connection", f"udpout:127.0.0.1:{port}", "--engage", "request",
+        run = subprocess.Popen(SAOS + ["run", "--connection", f"udpin:127.0.0.1:{port}", "--engage", "request",
                                        "--engage-now", "--no-view", "--log-dir", str(tmp_path)],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(7.0)
@@ -180,7 +180,7 @@ def test_nan_is_logged_as_null(tmp_path):
 
 
 def test_sitl_truth_and_sweep_runs_log_in_the_same_format(tmp_path):
-    assert main(["sitl", "--duration", "2", "--quiet", "--port", str(free_udp_port()), "--gcs-port", "0",
+    assert main(["sitl", "--duration", "2", "--quiet", "--port", str(free_udp_port()), "--local-port", "0", "--gcs-port", "0",
                  "--log", str(tmp_path / "truth.mcap")]) == 0
     truth = open_log(tmp_path / "truth.mcap")
     assert {"/truth/state", "/truth/pose"} <= set(truth.topics()) and len(truth.topic("/truth/state")) > 80

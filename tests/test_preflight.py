@@ -24,8 +24,9 @@ SAOS = [sys.executable, "-m", "saos_companion.cli"]
 
 def _sitl(**over):
     port = free_udp_port()
-    cfg = load_sitl_config("default", {"link.companion_port": port, "link.gcs_port": 0, **over})
-    return SitlServer(cfg).start(), f"udpout:127.0.0.1:{port}"
+    cfg = load_sitl_config("default", {"link.companion_port": port, "link.companion_local_port": 0, "link.gcs_port": 0,
+                                       **over})
+    return SitlServer(cfg).start(), f"udpin:127.0.0.1:{port}"
 
 
 def _preflight(connection, seconds=3.0, frame_check=None):
@@ -54,11 +55,11 @@ def test_preflight_passes_against_the_sitl(flavour):
 
 def test_preflight_fails_without_aoa_and_says_so(capsys):
     port = free_udp_port()
-    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "30",
+    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--local-port", "0", "--gcs-port", "0", "--quiet", "--duration", "30",
                                     "--aoa-dropout", "0:1000"])
     try:
         time.sleep(2.0)
-        done = subprocess.run(SAOS + ["preflight", "--connect", f"udpout:127.0.0.1:{port}", "--seconds", "2",
+        done = subprocess.run(SAOS + ["preflight", "--connect", f"udpin:127.0.0.1:{port}", "--seconds", "2",
                                       "--no-interactive"], capture_output=True, text=True, timeout=60)
     finally:
         sitl.terminate()

@@ -31,11 +31,12 @@ class Flight:
         self.port = free_udp_port()
         self.gcs_port = free_udp_port() if gcs else 0
         s_over = {"flavour": flavour, "link.companion_port": self.port, "link.gcs_port": self.gcs_port,
+                  "link.companion_local_port": 0, "link.gcs_local_port": 0,
                   **(sitl or {})}
         self.sitl = SitlServer(load_sitl_config("default", s_over)).start()
         # SITL and companion share one test process (and its interpreter lock): the staleness timeouts
         # get room for that; the tests check behaviour, not the default timeout values
-        c_over = {"link.connection": f"udpout:127.0.0.1:{self.port}", "engage.mode": "request",
+        c_over = {"link.connection": f"udpin:127.0.0.1:{self.port}", "engage.mode": "request",
                   "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25, **(companion or {})}
         self.comp = Companion(load_companion_config("default", c_over))
         import threading as _t
@@ -148,8 +149,10 @@ def test_pose_loss_stops_setpoints_within_two_periods_of_the_timeout(flights, fl
 
 
 def _gcs(f):
-    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{f.gcs_port}", source_system=255, source_component=190,
+    """A ground station as QGroundControl connects: listening where the vehicle sends, answering it."""
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{f.gcs_port}", source_system=255, source_component=190,
                                       dialect="ardupilotmega")
+    assert conn.wait_heartbeat(timeout=3.0) is not None
     conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE)
     return conn
 
@@ -211,12 +214,12 @@ def test_garbage_on_the_link_and_nan_fields_do_not_crash_it(flights):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         for _ in range(300):
             s.sendto(rng.integers(0, 256, rng.integers(1, 300)).astype(np.uint8).tobytes(), local)
-            s.sendto(bytes([0xFD]) + rng.integers(0, 256, 40).astype(np.uint8).tobytes(), ("127.0.0.1", f.port))
+            s.sendto(bytes([0xFD]) + rng.integers(0, 256, 40).astype(np.uint8).tobytes(), f.sitl.address)
     time.sleep(3.0)
     assert f.thread.is_alive() and engaged(f), f.comp.events
-    # the stranger's garbage never reaches the companion's connected socket (garbage from the autopilot's
-    # own address: tests/test_fuzz.py); the SITL's parser took its share
-    assert f.comp.link.stats.bad_data == 0 and f.comp.link.stats.foreign == 0
+    # the listening companion parses the stranger's garbage and counts it; its replies still go to the
+    # autopilot alone (a udpout link never even reads it: tests/test_fuzz.py); the SITL's parser took its share
+    assert f.comp.link.stats.bad_data > 0 and f.comp.link.conn.clients == {f.sitl.address}
     assert f.sitl.ports[0].stats.bad_data > 0
     assert sum(f.comp.telemetry.rejected.values()) > 10
     assert f.error_m() < 0.15

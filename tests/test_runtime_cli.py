@@ -30,7 +30,7 @@ def test_demo_flies_base_then_saos_and_reports(tmp_path):
 
 def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
     port = free_udp_port()
-    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "60"])
+    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--local-port", "0", "--gcs-port", "0", "--quiet", "--duration", "60"])
     run = None
     try:
         # two processes on one (virtual) machine that freezes for ~0.1 s now and then: the staleness
@@ -42,7 +42,7 @@ def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
         assert load_companion_config(config).safety.pose_timeout_s == 0.25
         err_path = tmp_path / "stderr.txt"
         with open(err_path, "w") as err_file:
-            run = subprocess.Popen(SAOS + ["run", "--config", str(config), "--connection", f"udpout:127.0.0.1:{port}",
+            run = subprocess.Popen(SAOS + ["run", "--config", str(config), "--connection", f"udpin:127.0.0.1:{port}",
                                            "--engage", "request", "--engage-now", "--no-view",
                                            "--log-dir", str(tmp_path)],
                                    stdout=subprocess.PIPE, stderr=err_file, text=True,
@@ -83,9 +83,10 @@ def test_sitl_port_in_use_is_one_line(capsys):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-        assert main(["sitl", "--port", str(port), "--gcs-port", "0", "--duration", "1", "--quiet"]) == 2
+        assert main(["sitl", "--local-port", str(port), "--gcs-port", "0", "--duration", "1", "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "cannot open UDP port" in err and "Traceback" not in err
+    assert f"cannot open UDP port {port} on 127.0.0.1 (companion link)" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_sitl_bad_dropout_and_flavour(capsys):

@@ -173,6 +173,40 @@ def test_the_link_listens_only_to_the_autopilot_it_names():
         link.close()
 
 
+def test_a_listening_link_answers_only_the_autopilot():
+    """udpin (where PX4 SITL's offboard link sends): a stranger's datagrams are read and counted, but what
+    the companion sends goes to the address the autopilot's messages come from, and nowhere before that."""
+    from saos_companion.runtime.commands import free_udp_port
+    port = free_udp_port()
+    link = MavLink(load_companion_config("default", {"link.connection": f"udpin:127.0.0.1:{port}"}).link)
+    ap, stranger = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    try:
+        for s in (ap, stranger):
+            s.bind(("127.0.0.1", 0))
+            s.settimeout(0.3)
+        enc42 = FakeAutopilot._encoder(42, 1, None)
+        stranger.sendto(enc42.heartbeat_encode(1, 12, 0, 0, 0).pack(enc42), ("127.0.0.1", port))
+        assert _drain(link) == [] and link.stats.foreign == 1
+        link.heartbeat()
+        with pytest.raises(socket.timeout):
+            stranger.recvfrom(4096)                                      # not answered
+        enc = FakeAutopilot._encoder(1, 1, None)
+        ap.sendto(enc.heartbeat_encode(1, 12, 0, 0, 0).pack(enc), ("127.0.0.1", port))
+        stranger.sendto(b"\xfd garbage", ("127.0.0.1", port))
+        stranger.sendto(enc42.heartbeat_encode(1, 12, 0, 0, 0).pack(enc42), ("127.0.0.1", port))
+        got = _drain(link)
+        assert [r.msg.get_srcSystem() for r in got] == [1] and link.stats.foreign == 2
+        assert link.setpoint([1.0, 0.0, 0.0, 0.0], 0.2)
+        data, _ = ap.recvfrom(4096)
+        assert mav.MAVLink(None).parse_buffer(data)[0].get_type() == "SET_ATTITUDE_TARGET"
+        with pytest.raises(socket.timeout):
+            stranger.recvfrom(4096)
+    finally:
+        link.close()
+        ap.close()
+        stranger.close()
+
+
 # --- end to end: signed companion against the signed SITL ----------------------------------------
 
 def test_signed_companion_flies_the_signed_sitl_and_unsigned_commands_bounce(tmp_path):
@@ -191,9 +225,9 @@ def test_signed_companion_flies_the_signed_sitl_and_unsigned_commands_bounce(tmp
         enc = FakeAutopilot._encoder(255, 190, None)
         for _ in range(5):
             gcs.sendto(mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 4, 3, 0, 0, 0, 0)
-                       .pack(enc), ("127.0.0.1", f.gcs_port))
+                       .pack(enc), f.sitl.local_address("gcs"))
             gcs.sendto(mav.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 1.0).pack(enc),
-                       ("127.0.0.1", f.gcs_port))
+                       f.sitl.local_address("gcs"))
         assert f.wait_for(lambda: f.sitl.ports[1].stats.rejected_unsigned == 10, 2.0)
         assert f.sitl.vehicle.mode == f.sitl.flavour.accepting_mode and engaged(f)
         assert f.comp.supervisor.state == State.ENGAGED

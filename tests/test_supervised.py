@@ -123,11 +123,12 @@ def _wait(predicate, timeout: float, step=None) -> bool:
 
 def test_killed_restarted_and_hung_companion_under_a_supervisor(tmp_path):
     port, gcs_port = free_udp_port(), free_udp_port()
-    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", str(gcs_port), "--quiet",
+    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--local-port", "0", "--gcs-port", str(gcs_port),
+                                    "--gcs-local-port", "0", "--quiet",
                                     "--duration", "120"])
     cfg = tmp_path / "companion.yaml"
     # two processes on a 2-core machine share it with the test: staleness timeouts with room (as `saos demo`)
-    cfg.write_text(f"link:\n  connection: udpout:127.0.0.1:{port}\nengage:\n  mode: auto\n"
+    cfg.write_text(f"link:\n  connection: udpin:127.0.0.1:{port}\nengage:\n  mode: auto\n"
                    "safety:\n  telemetry_timeout_s: 0.25\n  pose_timeout_s: 0.25\n")
     logs = tmp_path / "logs"
     systemd = MiniSystemd(SAOS + ["run", "--config", str(cfg), "--no-view", "--log-dir", str(logs)], tmp_path)

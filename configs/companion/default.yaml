@@ -1,11 +1,12 @@
-# The companion `saos run` flies by default: against `saos sitl` on this machine.
-# For a real autopilot change link.connection (e.g. "/dev/ttyAMA0" with link.baud, or "udpin:0.0.0.0:14540").
+# The companion `saos run` flies by default: against `saos sitl` (or PX4 SITL) on this machine, listening
+# where its offboard link sends. For a real autopilot change link.connection (e.g. "/dev/ttyAMA0" with
+# link.baud; ports and connection strings for PX4 and ArduPilot SITL: docs/runtime.md).
 # Every key with its meaning and range: `saos run --params`.
 aircraft: eclipson_c
 reference_ned_m: [1.1, 0.0, -2.8]   # on the crest of the zero-throttle arc in the bundled tunnel field
 heading_deg: 0.0
 link:
-  connection: udpout:127.0.0.1:14540
+  connection: udpin:127.0.0.1:14540
   source_system: 1
   source_component: 191
   autopilot_system: 1

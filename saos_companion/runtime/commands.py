@@ -148,13 +148,15 @@ def run_demo(args, out: Console) -> int:
     port = free_udp_port()
     sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--flavour", args.flavour,
                              "--plant-model", args.plant_model,
-                             "--port", str(port), "--gcs-port", "0", "--duration", str(args.duration + 15),
+                             "--port", str(port), "--local-port", "0", "--gcs-port", "0",
+                             "--duration", str(args.duration + 15),
                              "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     plant = " (6-DOF plant)" if args.plant_model == "sixdof" else ""
-    out.print(f"simulated {args.flavour} autopilot{plant} on udp 127.0.0.1:{port} (pid {sitl.pid}); companion engaging "
+    out.print(f"simulated {args.flavour} autopilot{plant} sending to udp 127.0.0.1:{port} (pid {sitl.pid}); companion "
+              f"listening there, engaging "
               f"with BASE, switching to SAOS at {args.duration / 2:g} s")
     # both processes share this machine: the demo gives the staleness checks room (0.25 s, default 0.1 s)
-    cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "engage.mode": "request",
+    cfg = load_companion_config("default", {"link.connection": f"udpin:127.0.0.1:{port}", "engage.mode": "request",
                                             "preset": "BASE", "log.enabled": not args.no_log,
                                             "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25})
     log = open_flight_log(cfg, "default", out, kind="demo")

@@ -19,7 +19,8 @@ MIN_RATE_HZ = next(spec.min for name, spec, _ in declarations(ControllerParams) 
 
 @dataclass(frozen=True)
 class LinkConfig:
-    connection: str = param("udpout:127.0.0.1:14540", "mavutil connection string: udpout:HOST:PORT, udpin:HOST:PORT, "
+    connection: str = param("udpin:127.0.0.1:14540", "mavutil connection string: udpin:HOST:PORT (listen where the "
+                            "autopilot sends: PX4 SITL's and saos sitl's offboard port 14540), udpout:HOST:PORT, "
                             "tcp:HOST:PORT, or a serial device /dev/ttyAMA0")
     baud: int = param(921600, "serial baud rate (serial connections only)", min=1200)
     source_system: int = param(1, "our MAVLink system id (the vehicle's, as a companion)", min=1, max=255)

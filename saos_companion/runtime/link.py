@@ -4,6 +4,9 @@ Only messages from the configured autopilot system/component are passed on as te
 and parameter requests addressed to *our* component are passed on only from the configured
 ground-station system ids. With a signing key every message is signed and unsigned (or wrongly
 signed) ones are dropped and counted.
+Over ``udpin`` (listening where the autopilot sends, as PX4 SITL's offboard link expects) everything
+we send goes to the address the autopilot's own messages last came from: a stranger's datagram is
+parsed and counted, never answered, and cannot take the setpoint stream away.
 Everything is stamped on arrival with the monotonic clock. Garbage on the link is counted, never
 raised. Sending never blocks the loop (UDP), and a failing write is counted.
 """
@@ -68,6 +71,8 @@ class MavLink:
         except Exception as exc:   # pymavlink raises many kinds (serial, socket, value)
             raise LinkError(f"cannot open {cfg.connection!r}: {exc}") from None
         self._udp = isinstance(self.conn, mavutil.mavudp)
+        self._listening = self._udp and self.conn.udp_server
+        self._datagram_from = None      # udpin: where the datagram being parsed came from
         if self._udp and not self.conn.udp_server:
             # udpout: a connected socket takes datagrams only from the autopilot's address and port, and
             # binds only the interface that faces it (not every address of the machine)
@@ -126,6 +131,8 @@ class MavLink:
                      and getattr(msg, "target_component", None) == self.cfg.source_component)
             if src_ok:
                 self.stats.from_autopilot += 1
+                if self._listening and self._datagram_from is not None:
+                    self.conn.clients = {self._datagram_from}        # our replies: to the autopilot only
                 self._count_sequence(msg.get_seq())
             elif not to_us:
                 self.stats.foreign += 1
@@ -146,7 +153,13 @@ class MavLink:
         if msg is not None:
             self.conn.post_message(msg)
             return msg
-        data = self.conn.recv()
+        if self._listening:             # pymavlink's udpin answers every sender: we pick the autopilot
+            try:
+                data, self._datagram_from = self.conn.port.recvfrom(mavutil.UDP_MAX_PACKET_LEN)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                return None
+        else:
+            data = self.conn.recv()
         if not data:
             return None
         if self.mav.buf_len() > 0:                # a partial frame from the previous datagram

@@ -14,11 +14,20 @@ from ..plant import PLANT_MODELS, YAW_MODES
 
 @dataclass(frozen=True)
 class LinkParams:
-    bind_host: str = param("127.0.0.1", "address the SITL listens on (loopback by default)")
-    companion_port: int = param(14540, "UDP port for the companion (it sends first; replies go back)", min=1,
+    """The two UDP links, with PX4 SITL's port roles: the vehicle sends first, to where a ground station and
+    an offboard program listen, and answers whoever talks back (PX4 ``px4-rc.mavlink``: GCS link local
+    18570 -> 14550, offboard link local 14580 -> 14540)."""
+
+    bind_host: str = param("127.0.0.1", "address the vehicle's own sockets bind (loopback by default)")
+    remote_host: str = param("127.0.0.1", "where the vehicle sends its streams until a peer talks back")
+    companion_port: int = param(14540, "offboard link: UDP port the vehicle sends to, where the companion "
+                                "listens (saos run: udpin:127.0.0.1:14540)", min=1, max=65535)
+    companion_local_port: int = param(14580, "offboard link: the vehicle's own UDP port, which answers whoever "
+                                      "sends to it (0: any free port)", min=0, max=65535)
+    gcs_port: int = param(14550, "ground-station link: UDP port the vehicle sends to, where QGroundControl, "
+                          "MAVProxy and MAVSDK listen by default (0: no ground-station link)", min=0, max=65535)
+    gcs_local_port: int = param(18570, "ground-station link: the vehicle's own UDP port (0: any free port)", min=0,
                                 max=65535)
-    gcs_port: int = param(14550, "UDP port for a ground station watching the same vehicle (0: none)", min=0,
-                          max=65535)
     system_id: int = param(1, "the vehicle's MAVLink system id", min=1, max=254)
     companion_transport: str = param("udp", "the companion link: UDP, or a serial port emulated by a "
                                      "pseudo-terminal (its /dev/pts path is printed; connect at any baud)",
@@ -102,6 +111,15 @@ def load_sitl_config(name_or_path: str | Path = "default", overrides: dict[str, 
         target = resolve_config_path(name, key)
         if not target.is_file():
             problems.append(f"{where}: {key}: no {key} file {name!r} ({target}: no such file)")
+    link = cfg.link
+    if link.bind_host in (link.remote_host, "0.0.0.0"):      # one machine: a link must not send to itself
+        ports = {"link.companion_local_port": link.companion_local_port, "link.gcs_local_port": link.gcs_local_port}
+        targets = {"link.companion_port": link.companion_port, "link.gcs_port": link.gcs_port}
+        for key, local in ports.items():
+            clash = [k for k, v in {**ports, **targets}.items() if k != key and local != 0 and v == local]
+            if clash:
+                problems.append(f"{where}: {key}: {local} is also {clash[0]} (each link needs a port of its own)")
+                break
     modes = FLAVOURS[cfg.flavour].modes
     if cfg.start_mode and cfg.start_mode not in modes:
         problems.append(f"{where}: start_mode: {cfg.start_mode!r} is not a {cfg.flavour} mode ({', '.join(modes)})")

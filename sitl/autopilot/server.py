@@ -1,7 +1,9 @@
 """``saos sitl``: the simulated vehicle behind MAVLink over UDP, in real time.
 
-Two UDP server sockets (companion and ground station) bound to loopback by default; each answers
-the last peer that spoke to it, like an autopilot's ``udpin`` link. Every plant step (default
+Two UDP links with PX4 SITL's port roles: each binds its own port and *sends first*, the
+ground-station link to UDP 14550 (where QGroundControl, MAVProxy and MAVSDK listen by default), the
+offboard link to 14540 (where an offboard program, ``saos run`` by default, listens); each answers the
+last peer that spoke to it, wherever that is. Every plant step (default
 300 Hz, locked to the wall clock) the server reads what arrived, advances the vehicle and sends
 what is due: HEARTBEAT, SYS_STATUS, SYSTEM_TIME and the telemetry streams at their rates (changed
 by SET_MESSAGE_INTERVAL), COMMAND_ACK for every command, a minimal parameter table, TIMESYNC
@@ -40,6 +42,10 @@ from .vehicle import SimVehicle
 MAX_CATCH_UP_STEPS = 10
 TRUTH_RATE_HZ = 50.0
 RC_CHANNELS = 18
+
+
+class SitlPortError(OSError):
+    """A link's own UDP port cannot be opened (one line for the user)."""
 
 
 @dataclass
@@ -103,13 +109,22 @@ class SitlServer:
         self.serial_path: str | None = None
         if cfg.link.companion_transport == "pty":
             self._open_pty()
-        for name, port in (("companion", cfg.link.companion_port), ("gcs", cfg.link.gcs_port)):
-            if port == 0 or (name == "companion" and self.serial_path is not None):
+        link = cfg.link
+        for name, remote, local in (("companion", link.companion_port, link.companion_local_port),
+                                    ("gcs", link.gcs_port, link.gcs_local_port)):
+            if remote == 0 or (name == "companion" and self.serial_path is not None):
                 continue
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sock.bind((cfg.link.bind_host, port))
+            try:
+                sock.bind((link.bind_host, local))
+            except OSError as exc:
+                sock.close()
+                self._close_ports()
+                raise SitlPortError(f"cannot open UDP port {local} on {link.bind_host} ({name} link): "
+                                    f"{exc.strerror or exc}") from None
             sock.setblocking(False)
-            p = _Port(name, sock, self._parser())
+            # until someone talks back, the stream goes where PX4 SITL sends it
+            p = _Port(name, sock, self._parser(), peer=(link.remote_host, remote))
             self.ports.append(p)
             self.selector.register(sock, selectors.EVENT_READ, p)
         self.rng = random.Random(cfg.faults.seed)
@@ -174,8 +189,17 @@ class SitlServer:
 
     @property
     def address(self) -> tuple[str, int] | str:
+        """The companion link's own end: its pseudo-terminal, or its UDP address (which answers whoever
+        sends to it, e.g. ``udpout:HOST:PORT``)."""
         p = self.ports[0]
         return self.serial_path if p.sock is None else p.sock.getsockname()
+
+    def local_address(self, name: str) -> tuple[str, int] | None:
+        """The UDP address the ``companion`` or ``gcs`` link sends from (None: that link is off)."""
+        for p in self.ports:
+            if p.name == name and p.sock is not None:
+                return p.sock.getsockname()
+        return None
 
     # --- time -----------------------------------------------------------------------------
 
@@ -530,6 +554,9 @@ class SitlServer:
         self.stop_event.set()
         if self.thread is not None:
             self.thread.join(timeout=2.0)
+        self._close_ports()
+
+    def _close_ports(self) -> None:
         for p in self.ports:
             self.selector.unregister(p.sock if p.sock is not None else p.fd)
             if p.sock is not None:
@@ -537,6 +564,7 @@ class SitlServer:
             else:
                 os.close(p.fd)
                 os.close(p.slave_fd)
+        self.ports = []
 
     def __enter__(self):
         return self.start()
