@@ -13,6 +13,7 @@ throw: where it cannot, the point is grey too, and the map keeps the trim deflec
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,8 +145,11 @@ def slice_for(wind_cfg, field_) -> dict:
                     along=(outlet_along - 5.0, outlet_along), height=(0.05, p.jet_height_m + p.ramp_height_m + 0.2))
     xs, ys, zs = field_.grid.axes
     mid = (0.5 * (xs[0] + xs[-1]), 0.5 * (ys[0] + ys[-1]), zs[-1])
-    wn, we, _ = field_.components(0.0, np.array([mid[0]]), np.array([mid[1]]), np.array([0.5 * (zs[0] + zs[-1])]))
-    heading = float(np.arctan2(-we[0], -wn[0])) if np.isfinite(wn[0]) else 0.0
+    # the mean horizontal wind over the defined nodes (one sample could sit in a solid or still cell)
+    wn, we = field_.grid.vel[0], field_.grid.vel[1]
+    defined = np.isfinite(wn) & np.isfinite(we)
+    mean_n, mean_e = (float(c[defined].mean()) if defined.any() else 0.0 for c in (wn, we))
+    heading = float(np.arctan2(-mean_e, -mean_n)) if math.hypot(mean_n, mean_e) > 1e-6 else 0.0
     c, s = np.cos(heading), np.sin(heading)
     corners = [x * c + y * s for x in (xs[0], xs[-1]) for y in (ys[0], ys[-1])]
     return dict(axis_heading_rad=heading, line_point_ned=mid, along=(min(corners), max(corners)),

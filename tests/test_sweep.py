@@ -13,8 +13,10 @@ from saos_companion.cli import main
 from sitl.feasibility import compute_map, slice_for
 from sitl.plant.trim import hover_trim
 from sitl.report import summarise
-from sitl.sweep import load_sweep_params, parse_vary, resolve_settings, run_setting, run_sweep
+from sitl.sweep import (draw_references, draw_starts, load_sweep_params, parse_vary, resolve_settings, run_setting,
+                        run_sweep)
 from sitl.wind import load_wind_config, steady_wind
+from sitl.wind.gridded import tabulate, write_npz
 
 PNG = b"\x89PNG\r\n\x1a\n"
 SMALL = {"references": 5, "duration_s": 20.0}
@@ -182,3 +184,34 @@ def test_a_run_does_not_depend_on_the_other_presets_in_its_batch():
     rows = b.groups[1].rows
     assert b.groups[1].preset == "BASE"
     assert np.array_equal(a.trajectory[:, :, :5], b.trajectory[:, :, rows])
+
+
+def test_a_gridded_copy_of_the_tunnel_flies_like_the_analytic_one(tmp_path):
+    """The analytic tunnel sampled onto a 5 cm grid, NaN in the solid and the wake (as a CFD export of the
+    same flow): the sweep draws the same references in it, and flying them (paired: the same references
+    and starts in both fields) reaches the same verdict run by run, but for the odd marginal run."""
+    analytic = steady_wind(load_wind_config("ojf_ramp"))
+    h = 0.05
+    axes = tuple(np.round(np.arange(lo, hi + h / 2, h), 9) for lo, hi in ((-1.0, 3.0), (-0.8, 0.8), (-4.5, 0.0)))
+    write_npz(tabulate(analytic, axes), tmp_path / "ojf.npz")
+    (tmp_path / "grid.yaml").write_text("type: grid\ngrid:\n  path: ojf.npz\n")
+    values = {"references": 24, "duration_s": 20.0, "presets": "BASE,SAOS"}
+    settings = {}
+    for name, wind in (("analytic", "ojf_ramp"), ("grid", str(tmp_path / "grid.yaml"))):
+        s = resolve_settings(load_sweep_params({**values, "wind": wind}), [], {**values, "wind": wind})[0]
+        rng = np.random.default_rng(s.sweep.seed)
+        refs = draw_references(s, steady_wind(s.wind_cfg), rng)
+        settings[name] = (s, refs, draw_starts(s, steady_wind(s.wind_cfg), refs, rng))
+    (sa, refs, starts), (sg, grid_refs, _) = settings["analytic"], settings["grid"]
+    shared = sum(np.isclose(refs, grid_refs[:, [j]]).all(axis=0).any() for j in range(grid_refs.shape[1]))
+    assert shared >= 0.9 * refs.shape[1]
+    a, g = run_setting(sa, refs, starts), run_setting(sg, refs, starts)
+
+    def verdict(r):
+        return np.where(r.metrics["converged"], "converged", np.where(r.metrics["diverged"], "diverged", "neither"))
+    va, vg = verdict(a), verdict(g)
+    assert (va == vg).mean() >= 0.9, list(zip(va, vg))
+    for group in a.groups:                  # and the table's rates: at most one run apart per preset
+        for what in ("converged", "diverged"):
+            assert abs(int(a.metrics[what][group.rows].sum()) - int(g.metrics[what][group.rows].sum())) <= 1
+    assert {"converged", "diverged"} <= set(va)     # a verdict that means something: both kinds occur

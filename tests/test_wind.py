@@ -175,6 +175,61 @@ def test_scattered_points_are_resampled_when_asked(tmp_path):
     assert np.allclose(velocity(field, 0.0, probe), linear(probe), atol=1e-9)
 
 
+def _solid_block_csv(tmp_path, rng, mask: bool):
+    """A full grid with a solid block (NaN velocities, or zeros marked invalid), rows shuffled."""
+    xs, ys, zs, u, v, w = _random_grid(rng)
+    solid = np.zeros(u.shape, dtype=bool)
+    solid[3:6, 2:4, :3] = True
+    X, Y, Z = np.meshgrid(xs, ys, zs, indexing="ij")
+    cols = [X, Y, Z] + [np.where(solid, 0.0 if mask else np.nan, c) for c in (u, v, w)]
+    header = "x,y,z,u,v,w"
+    if mask:
+        cols.append((~solid).astype(float))
+        header += ",vtkValidPointMask"
+    rows = np.stack([c.ravel() for c in cols], -1)
+    rng.shuffle(rows)
+    path = tmp_path / ("masked.csv" if mask else "nan.csv")
+    np.savetxt(path, rows, delimiter=",", header=header, comments="")
+    return path, (xs, ys, zs), solid, (u, v, w)
+
+
+@pytest.mark.parametrize("mask", [False, True], ids=["nan-cells", "valid-point-mask"])
+def test_a_full_grid_with_solid_cells_loads_and_the_solid_is_outside(tmp_path, mask):
+    rng = np.random.default_rng(8)
+    path, (xs, ys, zs), solid, (u, v, w) = _solid_block_csv(tmp_path, rng, mask)
+    field = GriddedWind(load_grid(GriddedWindParams(path=str(path), valid_column="vtkValidPointMask" if mask else "")))
+    X, Y, Z = np.meshgrid(xs, ys, zs, indexing="ij")
+    nodes = (X.ravel(), Y.ravel(), Z.ravel())
+    assert np.array_equal(field.inside(*nodes), ~solid.ravel())          # every node: in the flow or solid
+    got = np.stack(field.components(0.0, *nodes), -1)
+    assert np.allclose(got[~solid.ravel()], np.stack([u, v, w], -1)[~solid].reshape(-1, 3), atol=1e-12)
+    assert np.isnan(got[solid.ravel()]).all()
+    # between nodes, away from the block: the plain trilinear value (RegularGridInterpolator)
+    pts = np.stack([rng.uniform(xs[0], xs[-1], 400), rng.uniform(ys[0], ys[-1], 400),
+                    rng.uniform(zs[0], zs[-1], 400)], axis=-1)
+    cell = [np.clip(np.searchsorted(a, pts[:, d]) - 1, 0, len(a) - 2) for d, a in enumerate((xs, ys, zs))]
+    clear = ~np.any([solid[cell[0] + di, cell[1] + dj, cell[2] + dk] for di in (0, 1) for dj in (0, 1)
+                     for dk in (0, 1)], axis=0)
+    ref = RegularGridInterpolator((xs, ys, zs), np.stack([u, v, w], -1))(pts[clear])
+    assert clear.sum() > 100 and np.allclose(velocity(field, 0.0, pts[clear]), ref, atol=1e-12)
+    # a point whose cell is mostly solid is outside; the boundary runs halfway between the nodes
+    mid = [0.5 * (a[i] + a[i + 1]) for a, i in ((xs, 4), (ys, 2), (zs, 1))]    # all eight corners solid
+    assert not field.inside(*[np.array([c]) for c in mid])[0]
+    a, b = xs[5], xs[6]                    # node 5 solid, node 6 in the flow, along x at (ys[2], zs[0])
+    t = np.linspace(0.05, 0.95, 10)
+    inside = field.inside(a + t * (b - a), np.full(10, ys[2]), np.full(10, zs[0]))
+    assert list(inside) == list(t > 0.5)
+
+
+def test_missing_points_are_not_taken_for_solid_cells(tmp_path):
+    rng = np.random.default_rng(9)
+    path, *_ = _solid_block_csv(tmp_path, rng, mask=False)
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:-1] + [lines[1]]) + "\n")             # one point lost, one twice
+    with pytest.raises(ConfigError, match="do not form a full grid"):
+        load_grid(GriddedWindParams(path=str(path)))
+
+
 @pytest.mark.parametrize("content, message", [
     ("x,y,z,u,v\n0,0,0,1,1\n", "no column 'w'"),
     ("x,y,z,u,v,w\n" + "0,0,0,1,1,oops\n" * 9, "line 2: expected numbers"),
