@@ -29,6 +29,17 @@ def cmd_config_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_config_show(args: argparse.Namespace) -> int:
+    from . import bundled
+    if not args.name:
+        for kind in bundled.kinds():
+            out.print(f"{kind}: " + ", ".join(bundled.names(kind)))
+        return 0
+    path = bundled.find(args.name)
+    sys.stdout.write(path.read_text(encoding="utf-8"))      # as it is, byte for byte: to copy and edit
+    return 0
+
+
 def cmd_config_params(args: argparse.Namespace) -> int:
     out.print(_params_table("Aircraft file tunables", AircraftConfig))
     return 0
@@ -125,16 +136,30 @@ def _add_flight_setup_args(p: argparse.ArgumentParser, plant_models: Sequence[st
                    help="simulated aircraft: point_mass (default) or sixdof (rigid body + emulated autopilot)")
 
 
-def build_parser() -> argparse.ArgumentParser:
+SIMULATOR_COMMANDS = ("sitl", "sweep", "demo")
+
+
+def _command(argv: Sequence[str]) -> str | None:
+    """The sub-command asked for (the top level has no options that take a value)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole command line; the simulator's tables are read only when ``command`` is one of its own,
+    so the flight path (run, preflight, log) never imports the simulator package."""
     parser = argparse.ArgumentParser(prog="saos", description="SAOS companion: switched INDI soaring control")
     parser.add_argument("--version", action="version", version=f"saos {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    config = sub.add_parser("config", help="check and document aircraft configuration files")
+    config = sub.add_parser("config", help="check, document and copy configuration files")
     config_sub = config.add_subparsers(dest="config_command", required=True)
-    check = config_sub.add_parser("check", help="validate a file and print the resolved values")
+    check = config_sub.add_parser("check", help="validate an aircraft file and print the resolved values")
     check.add_argument("file", help="aircraft YAML file, or a bundled name such as eclipson_c")
     check.set_defaults(func=cmd_config_check)
+    show = config_sub.add_parser("show", help="print a bundled file to copy and edit (no name: list them)")
+    show.add_argument("name", nargs="?", help="KIND/NAME such as companion/default, or NAME where only one kind "
+                                              "has it")
+    show.set_defaults(func=cmd_config_show)
     params = config_sub.add_parser("params", help="list every tunable with unit, range and meaning")
     params.set_defaults(func=cmd_config_params)
 
@@ -143,7 +168,10 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--aircraft", default="eclipson_c", help="aircraft file or bundled name")
     example.set_defaults(func=cmd_example)
 
-    from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES, YAW_MODES    # the SITL's own commands (light import)
+    if command in SIMULATOR_COMMANDS:
+        from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES, YAW_MODES    # the SITL's own (light import)
+    else:                       # parsed by their own command only: no choices needed to build them
+        PLANT_MODEL_CHOICES, YAW_MODES = None, ()
     sitl = sub.add_parser("sitl", help="the simulated autopilot over MAVLink (default), the feasible-soaring map, "
                                        "simulator tunables")
     sitl.add_argument("--config", default="default", help="SITL file or bundled name (configs/sitl)")
@@ -264,7 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(_command(argv)).parse_args(argv)
     try:
         return args.func(args)
     except ConfigError as exc:

@@ -16,6 +16,7 @@ from typing import Any
 
 import yaml
 
+from . import bundled
 from .params import DEGREE_SUFFIXES, ConfigError, load_section, param, section
 
 DEG = math.pi / 180.0
@@ -211,15 +212,16 @@ class AircraftConfig:
     controller: ControllerParams = section(ControllerParams)
 
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+CONFIG_DIR = bundled.root()
 
 
 def resolve_config_path(name_or_path: str | Path, kind: str = "aircraft") -> Path:
-    """A path as given, or the name of a bundled file of that kind (``eclipson_c``, ``ojf_ramp``)."""
+    """A path as given (relative to the working directory), or the name of a bundled file of that kind
+    (``eclipson_c``, ``ojf_ramp``)."""
     path = Path(name_or_path)
-    if path.exists() or path.suffix:
+    if path.exists() or path.suffix or len(path.parts) > 1:
         return path
-    return CONFIG_DIR / kind / f"{name_or_path}.yaml"
+    return bundled.path(kind, str(name_or_path))
 
 
 def resolve_aircraft_path(name_or_path: str | Path) -> Path:

@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from saos_companion.cli import main
+from saos_companion import bundled
 from saos_companion.config import CONFIG_DIR, load_aircraft_config, read_yaml
 from saos_companion.runtime.config import load_companion_config
 from sitl.autopilot.config import load_sitl_config
@@ -130,7 +131,7 @@ def test_an_empty_file_means_all_defaults(tmp_path, capsys):
 
 
 def test_every_folder_of_bundled_configs_has_a_loader():
-    assert {p.name for p in CONFIG_DIR.iterdir() if p.is_dir()} == set(LOADERS)
+    assert set(bundled.kinds()) == set(LOADERS)
 
 
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*/*.yaml")), ids=lambda p: f"{p.parent.name}/{p.name}")

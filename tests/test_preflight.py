@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from sitl.autopilot.config import load_sitl_config
 from sitl.autopilot.server import SitlServer
 
 SAOS = [sys.executable, "-m", "saos_companion.cli"]
+SAOS_WITHOUT_SITL = [sys.executable, str(Path(__file__).with_name("without_sitl.py"))]   # (an import of sitl fails)
 
 
 def _sitl(**over):
@@ -59,8 +61,9 @@ def test_preflight_fails_without_aoa_and_says_so(capsys):
                                     "--aoa-dropout", "0:1000"])
     try:
         time.sleep(2.0)
-        done = subprocess.run(SAOS + ["preflight", "--connect", f"udpin:127.0.0.1:{port}", "--seconds", "2",
-                                      "--no-interactive"], capture_output=True, text=True, timeout=60)
+        done = subprocess.run(SAOS_WITHOUT_SITL + ["preflight", "--connect", f"udpin:127.0.0.1:{port}", "--seconds",
+                                                   "2", "--no-interactive"], capture_output=True, text=True,
+                              timeout=60)
     finally:
         sitl.terminate()
         sitl.wait(timeout=5)

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 from saos_companion.cli import main
 from saos_companion.config import resolve_config_path
@@ -16,6 +17,8 @@ from saos_companion.runtime.config import load_companion_config
 from saos_companion.runtime.commands import free_udp_port
 
 SAOS = [sys.executable, "-m", "saos_companion.cli"]
+# the flight path as a companion computer without the simulator runs it (an import of sitl fails)
+SAOS_WITHOUT_SITL = [sys.executable, str(Path(__file__).with_name("without_sitl.py"))]
 
 
 def test_demo_flies_base_then_saos_and_reports(tmp_path):
@@ -42,7 +45,8 @@ def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
         assert load_companion_config(config).safety.pose_timeout_s == 0.25
         err_path = tmp_path / "stderr.txt"
         with open(err_path, "w") as err_file:
-            run = subprocess.Popen(SAOS + ["run", "--config", str(config), "--connection", f"udpin:127.0.0.1:{port}",
+            run = subprocess.Popen(SAOS_WITHOUT_SITL + ["run", "--config", str(config),
+                                                        "--connection", f"udpin:127.0.0.1:{port}",
                                            "--engage", "request", "--engage-now", "--no-view",
                                            "--log-dir", str(tmp_path)],
                                    stdout=subprocess.PIPE, stderr=err_file, text=True,
@@ -63,8 +67,12 @@ def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
         assert run.returncode == 0, err
         assert "ENGAGED" in out and "hover per preset" in out and "Traceback" not in err
         from saos_companion.flightlog.reader import open_log
-        log = open_log(next(tmp_path.glob("*.mcap")))
+        log_path = next(tmp_path.glob("*.mcap"))
+        log = open_log(log_path)
         assert not log.truncated and log.topic("/control/setpoint")      # closed with its summary
+        summary = subprocess.run(SAOS_WITHOUT_SITL + ["log", "summary", str(log_path)], capture_output=True,
+                                 text=True, timeout=60)
+        assert summary.returncode == 0 and "ENGAGED" in summary.stdout, summary.stderr
     finally:
         if run is not None and run.poll() is None:           # it did not stop on SIGTERM: do not leave it
             run.kill()

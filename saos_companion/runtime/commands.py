@@ -143,8 +143,8 @@ def free_udp_port() -> int:
 
 def run_demo(args, out: Console) -> int:
     """SITL in a subprocess + the companion here: engage, BASE then SAOS, summary."""
-    if not (args.duration > 10 and math.isfinite(args.duration)):
-        raise ConfigError([f"--duration: expected more than 10 seconds, got {args.duration}"])
+    if not (args.duration >= 10 and math.isfinite(args.duration)):
+        raise ConfigError([f"--duration: expected at least 10 seconds, got {args.duration}"])
     port = free_udp_port()
     sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--flavour", args.flavour,
                              "--plant-model", args.plant_model,
