@@ -93,12 +93,14 @@ def print_tables(result, out: Console) -> None:
         plant = "6-DOF plant" if sw.sim.plant_model == "sixdof" else "point-mass plant"
         table = Table(title=f"{sr.setting.aircraft.airframe.name}, {plant} - {sr.refs.shape[1]} references x "
                             f"{sw.duration_s:g} s, start {sw.initial} - {sr.setting.label}")
-        for col in ("configuration", "conv. rate", "div. rate", "div: std/stall/left", "mean STD [m]",
+        for col in ("configuration", "conv. rate", "div. rate", "circling", "steady thr.", "div: std/stall/left",
+                    "mean STD [m]",
                     "mean throttle", "RMS roll", "RMS lateral", "reduced alloc.", "|offset| along/across/up"):
             table.add_column(col, justify="right" if col != "configuration" else "left")
         for row in summarise(sr):
             table.add_row(group_label(row["preset"], row["variant"]), f"{row['converged_pct']:.1f} %",
-                          f"{row['diverged_pct']:.1f} %",
+                          f"{row['diverged_pct']:.1f} %", f"{row['circling_pct']:.1f} %",
+                          f"{row['steady_throttle_pct']:.1f} %",
                           f"{row['diverged_std']}/{row['diverged_stall']}/{row['diverged_left']}",
                           _fmt(row["mean_std_m"], 4), _fmt(row["mean_throttle_pct"], 1) + " %",
                           _fmt(row["rms_roll_deg"], 2) + " deg", _fmt(row["rms_lateral_mm"], 1) + " mm",
@@ -106,8 +108,29 @@ def print_tables(result, out: Console) -> None:
                           f"{_fmt(row['offset_along_cm'], 1)}/{_fmt(row['offset_across_cm'], 1)}/"
                           f"{_fmt(row['offset_up_cm'], 1)} cm")
         out.print(table)
+        print_circling_table(sr, out)
         out.print(f"flown in {sr.wall_s:.1f} s wall for {sr.metrics['diverged'].size} runs x {sw.duration_s:g} s "
                   f"= {sr.metrics['diverged'].size * sw.duration_s / max(sr.wall_s, 1e-9):.0f}x real time")
+
+
+def print_circling_table(sr, out: Console) -> None:
+    """What the circling runs look like, per configuration (sitl.circling), and the throttle."""
+    from .report import group_label, summarise
+    table = Table(title="circling (sustained x-z oscillation over the last "
+                        f"{sr.setting.sweep.protocol.circling.analysis_s:g} s) and throttle, non-diverged runs")
+    for col in ("configuration", "circling", "steady thr.", "unsettled", "circled, then diverged", "period",
+                "amplitude along/up", "horizontal/vertical", "ccw", "throttle (circling)", "spikes/min",
+                "throttle integral"):
+        table.add_column(col, justify="right" if col != "configuration" else "left")
+    for row in summarise(sr):
+        table.add_row(group_label(row["preset"], row["variant"]), f"{row['circling_pct']:.1f} %",
+                      f"{row['steady_throttle_pct']:.1f} %", f"{row['unsettled_pct']:.1f} %",
+                      str(row["circled_before_diverging"]), _fmt(row["circle_period_s"], 1) + " s",
+                      f"{_fmt(row['circle_amplitude_along_cm'], 1)}/{_fmt(row['circle_amplitude_up_cm'], 1)} cm",
+                      f"{row['circles_horizontal']}/{row['circles_vertical']}", str(row["circles_counterclockwise"]),
+                      _fmt(row["circling_throttle_pct"], 1) + " %", _fmt(row["throttle_spikes_per_min"], 2),
+                      _fmt(row["throttle_integral_s"], 2) + " s")
+    out.print(table)
 
 
 def run_sweep_command(args: argparse.Namespace, out: Console) -> int:

@@ -6,7 +6,11 @@ window's STD exceeds ``diverge_std_m``, when it stalls, or when it leaves the fl
 converges when its last window's STD is below ``converge_std_m`` and its mean throttle below
 ``converge_throttle``. Beyond the paper, for every run: RMS roll, RMS lateral error, the share of
 steps in the reduced allocation and the mean offset from the reference in the last window along,
-across and up the jet (the ``xy`` variant converges *somewhere else*, which the STD cannot see).
+across and up the jet (the ``xy`` variant converges *somewhere else*, which the STD cannot see);
+the run's class (``sitl.circling``: converged, steady with throttle, circling, unsettled, diverged)
+from its path over the last ``circling.analysis_s``, with the circle's period, amplitudes and
+orientation; throttle spikes (rises through the convergence throttle from below half of it) per
+minute and the throttle integral after the transient.
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from saos_companion.params import param
+from saos_companion.params import param, section
+
+from .circling import CirclingParams, analyse, classify
 
 REASONS = ("", "std", "stall", "left")
 
@@ -30,6 +36,7 @@ class ProtocolParams:
     converge_std_m: float = param(0.04, "the last window's STD must be below this to converge", "m", min=0.0)
     converge_throttle: float = param(0.03, "and its mean throttle below this", min=0.0, max=1.0)
     stall_time_s: float = param(0.2, "AoA above the plant's stall angle this long is a stall", "s", min=0.0)
+    circling: CirclingParams = section(CirclingParams)
 
 
 class Metrics:
@@ -54,6 +61,20 @@ class Metrics:
         self.diverged_at = np.full(self.n, np.nan)
         self.across = (-math.sin(axis_heading_rad), math.cos(axis_heading_rad))
         self.along = (math.cos(axis_heading_rad), math.sin(axis_heading_rad))
+        # the path over the last analysis span, as a ring of samples (a diverged row keeps the span
+        # before it diverged)
+        cp = protocol.circling
+        self.sample_dt = 1.0 / cp.sample_rate_hz
+        self.ring_len = max(int(round(cp.analysis_s * cp.sample_rate_hz)), 2)
+        self.ring_along = np.zeros((self.n, self.ring_len))
+        self.ring_up = np.zeros((self.n, self.ring_len))
+        self.last_sample = np.full(self.n, -1)
+        self.next_sample = 0
+        self.first_sample = int(math.ceil(protocol.drop_s * cp.sample_rate_hz - 1e-9))
+        self.spikes = np.zeros(self.n)
+        self.spike_armed = np.ones(self.n, dtype=bool)
+        self.throttle_integral = np.zeros(self.n)
+        self.t_prev: float | None = None
 
     @property
     def active(self) -> np.ndarray:
@@ -74,6 +95,7 @@ class Metrics:
         self.diverge(t, live & (std > self.p.diverge_std_m), "std")
 
     def add(self, t: float, x, y, z, throttle, roll, reduced) -> None:
+        self._sample_path(t, x, y, z)
         if t < self.p.drop_s - 1e-9 or self.windows == 0:
             return
         w = int((t - self.p.drop_s + 1e-9) // self.p.window_s)
@@ -94,6 +116,35 @@ class Metrics:
         self.lat2 += np.where(on, lateral * lateral, 0.0)
         self.reduced += np.where(on, reduced, 0.0)
         self.samples += on
+        if self.t_prev is not None:
+            self.throttle_integral += np.where(on, throttle, 0.0) * (t - self.t_prev)
+        self.t_prev = t
+        level = self.p.converge_throttle
+        rise = on & self.spike_armed & (throttle >= level)
+        self.spikes += rise
+        self.spike_armed = np.where(rise, False, self.spike_armed | (throttle < 0.5 * level))
+
+    def _sample_path(self, t: float, x, y, z) -> None:
+        if t < self.next_sample * self.sample_dt - 1e-9:
+            return
+        i = self.next_sample
+        self.next_sample += 1
+        on = self.active
+        dx, dy, dz = x - self.refs[0], y - self.refs[1], z - self.refs[2]
+        slot = i % self.ring_len
+        self.ring_along[:, slot] = np.where(on, dx * self.along[0] + dy * self.along[1], self.ring_along[:, slot])
+        self.ring_up[:, slot] = np.where(on, -dz, self.ring_up[:, slot])
+        self.last_sample = np.where(on, i, self.last_sample)
+
+    def path(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Relative time (K,), along and up offsets (N, K) over each row's last span, and which samples
+        are valid (taken after the transient)."""
+        k = self.ring_len
+        idx = self.last_sample[:, None] - k + 1 + np.arange(k)[None, :]
+        slot = np.remainder(idx, k)
+        rows = np.arange(self.n)[:, None]
+        valid = (idx >= self.first_sample) & (self.last_sample[:, None] >= 0)
+        return (np.arange(k) * self.sample_dt, self.ring_along[rows, slot], self.ring_up[rows, slot], valid)
 
     def finish(self, t: float) -> dict:
         with warnings.catch_warnings():
@@ -114,6 +165,11 @@ class Metrics:
         converged = (~diverged & (self.window_std[:, last] < self.p.converge_std_m)
                      & (self.window_throttle[:, last] < self.p.converge_throttle)) if self.windows else ~diverged & False
         s = np.maximum(self.samples, 1)
+        osc = analyse(*self.path(), self.p.circling)
+        last_std = self.window_std[:, last] if self.windows else np.full(self.n, np.nan)
+        run_class = classify(converged, diverged, last_std, osc, self.p.converge_std_m)
+        flown_s = np.where(diverged, np.nan_to_num(self.diverged_at, nan=t), t) - self.p.drop_s
+        per_min = 60.0 / np.maximum(flown_s, 1e-9)
         return {
             "diverged": diverged, "reason": np.array([REASONS[r] for r in self.reason]),
             "diverged_at_s": self.diverged_at, "converged": converged,
@@ -124,4 +180,11 @@ class Metrics:
             "reduced_share": self.reduced / s,
             "offset_along_m": along, "offset_across_m": across, "offset_up_m": -d[2],
             "window_std_m": self.window_std, "window_throttle": self.window_throttle,
+            "run_class": run_class, "circled_before": diverged & osc.circling,
+            "circle_period_s": osc.period_s, "circle_amplitude_along_m": osc.amplitude_along_m,
+            "circle_amplitude_up_m": osc.amplitude_up_m, "circle_tilt_deg": osc.tilt_deg,
+            "circle_orientation": osc.orientation, "circle_counterclockwise": osc.counterclockwise & osc.circling,
+            "circle_area_m2": osc.area_m2, "circle_power_share": osc.power_share,
+            "throttle_spikes_per_min": np.where(flown_s > 0, self.spikes * per_min, np.nan),
+            "throttle_integral_s": self.throttle_integral,
         }

@@ -15,13 +15,47 @@ from .sweep import SettingResult, SweepResult
 
 RUN_COLUMNS = ("converged", "diverged", "reason", "diverged_at_s", "mean_std_m", "mean_throttle", "last_std_m",
                "last_throttle", "rms_roll_rad", "rms_lateral_m", "reduced_share", "offset_along_m",
-               "offset_across_m", "offset_up_m")
+               "offset_across_m", "offset_up_m", "run_class", "circled_before", "circle_period_s",
+               "circle_amplitude_along_m", "circle_amplitude_up_m", "circle_tilt_deg", "circle_orientation",
+               "circle_counterclockwise", "circle_area_m2", "throttle_spikes_per_min", "throttle_integral_s")
 
 
 def _nanmean(values: np.ndarray) -> float:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return float(np.nanmean(values)) if values.size else float("nan")
+
+
+def _nanmedian(values: np.ndarray) -> float:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(np.nanmedian(values)) if values.size else float("nan")
+
+
+def circling_row(m: dict[str, Any], sl: slice) -> dict[str, Any]:
+    """The circling split of one group's runs: class shares, and what the circling runs look like
+    (medians of period and amplitudes, how many ellipses lie horizontal / vertical, throttle)."""
+    cls = m["run_class"][sl]
+    n = max(int(cls.size), 1)
+    circ = cls == "circling"
+    keep = ~m["diverged"][sl]
+    orient = m["circle_orientation"][sl][circ]
+    return {
+        "circling_pct": 100.0 * circ.sum() / n,
+        "steady_throttle_pct": 100.0 * (cls == "steady_throttle").sum() / n,
+        "unsettled_pct": 100.0 * (cls == "unsettled").sum() / n,
+        "circled_before_diverging": int(m["circled_before"][sl].sum()),
+        "circle_period_s": _nanmedian(m["circle_period_s"][sl][circ]),
+        "circle_amplitude_along_cm": 100.0 * _nanmedian(m["circle_amplitude_along_m"][sl][circ]),
+        "circle_amplitude_up_cm": 100.0 * _nanmedian(m["circle_amplitude_up_m"][sl][circ]),
+        "circles_horizontal": int((orient == "horizontal").sum()),
+        "circles_vertical": int((orient == "vertical").sum()),
+        "circles_counterclockwise": int(m["circle_counterclockwise"][sl][circ].sum()),
+        "throttle_spikes_per_min": _nanmean(m["throttle_spikes_per_min"][sl][keep]),
+        "throttle_integral_s": _nanmean(m["throttle_integral_s"][sl][keep]),
+        "circling_throttle_pct": 100.0 * _nanmean(m["mean_throttle"][sl][circ]),
+        "circling_spikes_per_min": _nanmean(m["throttle_spikes_per_min"][sl][circ]),
+    }
 
 
 def group_label(preset: str, variant: str) -> str:
@@ -51,6 +85,7 @@ def summarise(result: SettingResult) -> list[dict[str, Any]]:
             "offset_along_cm": 100.0 * _nanmean(np.abs(m["offset_along_m"][sl][keep])),
             "offset_across_cm": 100.0 * _nanmean(np.abs(m["offset_across_m"][sl][keep])),
             "offset_up_cm": 100.0 * _nanmean(np.abs(m["offset_up_m"][sl][keep])),
+            **circling_row(m, sl),
         })
     return rows
 
@@ -173,6 +208,32 @@ def plot_trajectories(sr: SettingResult, fmap, path: Path) -> str:
     return f"reference {j}"
 
 
+def plot_circling(sr: SettingResult, fmap, path: Path, most: int = 10) -> int:
+    """The circling runs' paths over the last analysis span on the excess-updraft map (the paper's
+    Fig. 7 view), one panel per configuration that has any; returns how many paths were drawn."""
+    from .feasibility import draw_map
+    m = sr.metrics
+    span = sr.setting.sweep.protocol.circling.analysis_s
+    c, s = math.cos(sr.axis_heading_rad), math.sin(sr.axis_heading_rad)
+    floor = float(fmap.z_ned.flat[0] + fmap.height_m[0])
+    lines, refs = [], []
+    for g in sr.groups:
+        rows = [g.rows.start + j for j in range(g.rows.stop - g.rows.start) if m["run_class"][g.rows.start + j]
+                == "circling"]
+        for row in rows[:most]:
+            j = row - g.rows.start
+            keep = sr.trajectory_t >= sr.setting.sweep.duration_s - span - 1e-9
+            xyz = sr.trajectory[keep, :, row].astype(float)
+            lines.append((f"{group_label(g.preset, g.variant)} ref {j}: {m['circle_period_s'][row]:.0f} s",
+                          xyz[:, 0] * c + xyz[:, 1] * s, floor - xyz[:, 2]))
+            ref = sr.refs[:, j]
+            refs.append(("ref", ref[0] * c + ref[1] * s, floor - ref[2]))
+    title = (f"circling runs (last {span:g} s of each), {len(lines)} shown" if lines
+             else "no circling run in this sweep")
+    draw_map(fmap, path, title=title, trajectories=lines, references=refs)
+    return len(lines)
+
+
 def write_run_logs(result: SweepResult, out_dir: Path) -> list[Path]:
     """MCAP logs of the chosen runs' truth (simulated time as log time), the same format as flights."""
     from saos_companion.control.backend import SCALAR
@@ -217,13 +278,14 @@ def write_outputs(result: SweepResult, out_dir: Path, plots: bool = True) -> lis
     from .wind import steady_wind
     for i, sr in enumerate(result.settings):
         suffix = "" if len(result.settings) == 1 else f"_{i + 1}"
-        std_png, thr_png, traj_png = (out_dir / f"{name}{suffix}.png" for name in
-                                      ("std_over_time", "throttle_over_time", "trajectories"))
+        std_png, thr_png, traj_png, circ_png = (out_dir / f"{name}{suffix}.png" for name in
+                                                ("std_over_time", "throttle_over_time", "trajectories", "circling"))
         plot_over_time(sr, std_png, "window_std_m", "mean 3-D position STD [m]")
         plot_over_time(sr, thr_png, "window_throttle", "mean throttle [%]", scale=100.0)
         field_ = steady_wind(sr.setting.wind_cfg)
         fmap = compute_map(sr.setting.plant, sr.setting.aero, field_, band_mps=sr.setting.sweep.feasible_band_mps,
                            **slice_for(sr.setting.wind_cfg, field_))
         plot_trajectories(sr, fmap, traj_png)
-        written += [std_png, thr_png, traj_png]
+        plot_circling(sr, fmap, circ_png)
+        written += [std_png, thr_png, traj_png, circ_png]
     return written

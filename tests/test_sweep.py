@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from saos_companion.cli import main
+from sitl.circling import CLASSES
 from sitl.feasibility import compute_map, slice_for
 from sitl.plant.trim import hover_trim
 from sitl.report import summarise
@@ -39,7 +40,13 @@ def test_reduced_sweep_writes_every_run_and_the_plots(tmp_path, capsys):
     assert [r["preset"] for r in table] == ["BASE", "SAOS", "SAOS"]
     for r, group in zip(table, (rows[0:5], rows[5:10], rows[10:15])):
         assert r["converged_pct"] == pytest.approx(100.0 * sum(g["converged"] == "1" for g in group) / 5)
-    for name in ("std_over_time.png", "throttle_over_time.png", "trajectories.png"):
+        assert r["circling_pct"] == pytest.approx(100.0 * sum(g["run_class"] == "circling" for g in group) / 5)
+        assert (r["converged_pct"] + r["diverged_pct"] + r["circling_pct"] + r["steady_throttle_pct"]
+                + r["unsettled_pct"]) == pytest.approx(100.0)
+    assert {r["run_class"] for r in rows} <= set(CLASSES)
+    assert all((r["run_class"] == "diverged") == (r["diverged"] == "1") for r in rows)
+    assert "circling" in printed and "steady thr." in printed
+    for name in ("std_over_time.png", "throttle_over_time.png", "trajectories.png", "circling.png"):
         assert (out / name).read_bytes()[:8] == PNG
 
 

@@ -1,0 +1,110 @@
+"""The circling class (sitl.circling): synthetic paths of known shape, and the online metrics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sitl.circling import CirclingParams, analyse, classify
+from sitl.metrics import Metrics, ProtocolParams
+
+RATE_HZ = 10.0
+T = np.arange(60.0, 100.0, 1.0 / RATE_HZ)        # the last 40 s of a 100 s run
+W = 2.0 * math.pi / 8.3                           # an 8.3 s period (the prototype saw ~11 s, our BASE 11-15 s)
+
+
+def _paths(*pairs, noise_m=0.003, seed=0):
+    rng = np.random.default_rng(seed)
+    along = np.array([a for a, _ in pairs]) + noise_m * rng.standard_normal((len(pairs), T.size))
+    up = np.array([u for _, u in pairs]) + noise_m * rng.standard_normal((len(pairs), T.size))
+    return along, up
+
+
+def test_a_limit_cycle_circles_and_a_hover_a_drift_a_decay_and_a_line_do_not():
+    along, up = _paths(
+        (0.3 * np.cos(W * T), 0.12 * np.cos(W * T - 1.2)),                         # limit cycle
+        (np.zeros_like(T), np.zeros_like(T)),                                      # converged hover
+        (0.002 * (T - 60.0) ** 2, -0.001 * (T - 60.0) ** 2),                       # slow drift out
+        (0.4 * np.exp(-(T - 60.0) / 8.0) * np.cos(W * T), 0.2 * np.exp(-(T - 60.0) / 8.0) * np.sin(W * T)),
+        (0.3 * np.cos(W * T), 0.15 * np.cos(W * T)),                               # in phase: a line, no area
+        (0.1 * np.sign(np.cos(W * T)), 0.1 * np.sign(np.sin(W * T))),              # a relay's square cycle
+        (0.02 * np.cos(W * T), 0.02 * np.sin(W * T)),                              # too small
+    )
+    osc = analyse(T, along, up, np.ones_like(along, dtype=bool))
+    assert osc.circling.tolist() == [True, False, False, False, False, True, False]
+    assert osc.period_s[0] == pytest.approx(8.3, rel=0.05) and osc.period_s[5] == pytest.approx(8.3, rel=0.05)
+    assert osc.amplitude_along_m[0] == pytest.approx(0.3, rel=0.05)
+    assert osc.amplitude_up_m[0] == pytest.approx(0.12, rel=0.05)
+    # the fundamental's ellipse: area pi a b |sin(phase difference)|
+    assert osc.area_m2[0] == pytest.approx(math.pi * 0.3 * 0.12 * math.sin(1.2), rel=0.05)
+    assert osc.sustain_ratio[3] < 0.3 and osc.power_share[2] < 0.5
+    assert osc.semi_minor_m[4] < 0.05 * osc.semi_major_m[4]
+
+
+def test_orientation_and_sense_of_rotation():
+    along, up = _paths(
+        (0.4 * np.cos(W * T), 0.1 * np.sin(W * T)),     # wide: the indoor pattern; counterclockwise
+        (0.1 * np.cos(W * T), 0.4 * np.sin(W * T)),     # tall: the outdoor pattern
+        (0.4 * np.cos(W * T), -0.1 * np.sin(W * T)),    # wide, clockwise
+    )
+    osc = analyse(T, along, up, np.ones_like(along, dtype=bool))
+    assert osc.circling.all()
+    assert osc.orientation.tolist() == ["horizontal", "vertical", "horizontal"]
+    assert osc.counterclockwise.tolist() == [True, True, False]
+    assert abs(osc.tilt_deg[0]) < 5.0 and abs(abs(osc.tilt_deg[1]) - 90.0) < 5.0
+
+
+def test_too_few_valid_samples_is_not_circling():
+    along, up = _paths((0.3 * np.cos(W * T), 0.12 * np.sin(W * T)))
+    valid = np.zeros_like(along, dtype=bool)
+    valid[:, -60:] = True                       # 6 s: less than two periods
+    osc = analyse(T, along, up, valid)
+    assert not osc.circling[0] and math.isnan(osc.period_s[0])
+
+
+def test_classes_keep_the_papers_verdict_first():
+    along, up = _paths((0.3 * np.cos(W * T), 0.12 * np.sin(W * T)), (0.3 * np.cos(W * T), 0.12 * np.sin(W * T)),
+                       (np.zeros_like(T), np.zeros_like(T)), (np.zeros_like(T), np.zeros_like(T)),
+                       (0.05 * (T - 60.0), np.zeros_like(T)))
+    osc = analyse(T, along, up, np.ones_like(along, dtype=bool))
+    converged = np.array([False, False, True, False, False])
+    diverged = np.array([True, False, False, False, False])
+    last_std = np.array([0.3, 0.2, 0.001, 0.002, 0.3])
+    assert classify(converged, diverged, last_std, osc, 0.04).tolist() == [
+        "diverged", "circling", "converged", "steady_throttle", "unsettled"]
+
+
+def _fly_metrics(paths, throttle, duration_s=100.0, rate_hz=100.0, freeze=None):
+    """Feed the online metrics a scripted path per row (functions of t) at the controller rate."""
+    n = len(paths)
+    refs = np.zeros((3, n))
+    m = Metrics(ProtocolParams(), refs, 0.0, duration_s)
+    for k in range(int(duration_s * rate_hz)):
+        t = k / rate_hz
+        if freeze is not None:
+            row, at = freeze
+            if t >= at:
+                m.diverge(t, np.arange(n) == row, "left")
+        xs, zs = zip(*(p(t) for p in paths))
+        m.add(t, np.array(xs), np.zeros(n), -np.array(zs), np.array([f(t) for f in throttle]), np.zeros(n),
+              np.zeros(n, dtype=bool))
+    return m.finish(duration_s)
+
+
+def test_the_online_metrics_classify_a_circling_run_and_count_its_throttle_spikes():
+    circle = lambda t: (0.3 * math.cos(W * t), 0.12 * math.sin(W * t))
+    hover = lambda t: (0.0, 0.0)
+    spiky = lambda t: 0.06 if math.cos(W * t) < -0.9 else 0.0       # one spike per period, at the rear
+    steady = lambda t: 0.05
+    out = _fly_metrics([circle, hover, hover, circle], [spiky, steady, lambda t: 0.0, spiky], freeze=(3, 70.0))
+    assert out["run_class"].tolist() == ["circling", "steady_throttle", "converged", "diverged"]
+    assert out["circle_period_s"][0] == pytest.approx(8.3, rel=0.05)
+    assert out["circle_amplitude_along_m"][0] == pytest.approx(0.3, rel=0.05)
+    assert out["throttle_spikes_per_min"][0] == pytest.approx(60.0 / 8.3, rel=0.15)
+    assert out["throttle_spikes_per_min"][1] == pytest.approx(1.0 / 1.5, abs=0.01)   # one rise, then steady
+    # integral over the 90 s after the transient
+    assert out["throttle_integral_s"][1] == pytest.approx(0.05 * 90.0, rel=0.01)
+    # the frozen row kept the path it flew before it diverged, and it was circling there
+    assert bool(out["circled_before"][3]) and not out["circled_before"][0]
