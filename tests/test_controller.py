@@ -292,3 +292,30 @@ def test_a_controller_started_on_invalid_input_recovers_on_the_first_valid_step(
     assert batch.step(mk(nan2), ref2).valid.tolist() == [False, True]
     out = batch.step(mk(arr(10.0)), ref2)
     assert out.valid.all() and out.pitch_rad[0] == pytest.approx(b.pitch_rad, abs=1e-9)
+
+
+def test_per_row_gains_in_a_batch_equal_one_aircraft_configured_with_them():
+    rng = np.random.default_rng(5)
+    n, steps = 4, 80
+    data = random_inputs(rng, n, steps)
+    gains = [((2.0, 1.0, 0.5), (3.2, 1.8, 1.2)), ((0.5, 1.0, 2.0), (1.2, 1.5, 1.2)), (None, None),
+             ((1.0, 0.3, 1.0), None)]
+    batch = SaosController(CFG, batch_size=n, preset="BASE")
+    for i, (kp, kv) in enumerate(gains):
+        batch.set_gains(kp, kv, rows=[i])
+    ref = Reference((0.0, 0.0, -2.0), 0.0)
+    refs = Reference((np.zeros(n), np.zeros(n), np.full(n, -2.0)), np.zeros(n))
+    singles = []
+    for kp, kv in gains:
+        c = CFG.controller
+        cfg = dataclasses.replace(CFG, controller=dataclasses.replace(
+            c, position_gain_per_s=kp or c.position_gain_per_s, speed_gain_per_s=kv or c.speed_gain_per_s))
+        singles.append(SaosController(cfg, preset="BASE"))
+    for k in range(steps):
+        out = batch.step(make_input(data, k), refs)
+        for i, single in enumerate(singles):
+            one = single.step(make_input(data, k, i), ref)
+            assert out.pitch_rad[i] == pytest.approx(one.pitch_rad, abs=1e-12)
+            assert out.throttle[i] == pytest.approx(one.throttle, abs=1e-12)
+    with pytest.raises(ValueError):
+        batch.set_gains((1.0, 1.0))

@@ -130,6 +130,8 @@ class SaosController:
         self.thrust_max = config.airframe.thrust_max_specific_mps2
         self.flags: dict[str, Any] = {}
         self.set_preset(preset or self.p.preset)
+        self.position_gain: list[Any] = [self._full(k) for k in self.p.position_gain_per_s]
+        self.speed_gain: list[Any] = [self._full(k) for k in self.p.speed_gain_per_s]
         self.use_xy: Any = self._full(self.p.switching.reduced_axes == "xy")
         self.bank: LowPassBank | None = None
         self.motor: Any = self._full(0.0)
@@ -159,6 +161,22 @@ class SaosController:
         for key in ("aoa_limit", "drag_term", "aoa_effectiveness", "switching"):
             current = self.flags.get(key, self._full(False))
             self.flags[key] = _flag_value(getattr(flags, key), mask, current, self.batch)
+
+    def set_gains(self, position_per_s: Sequence[Any] | None = None, speed_per_s: Sequence[Any] | None = None,
+                  rows: Any = None) -> None:
+        """Per-axis (north, east, down) position and speed gains for all rows or the selected ones — the
+        configured gains are the default; a gain study flies several gain sets in one batch."""
+        mask = True
+        if self.batch and rows is not None:
+            mask = np.zeros(self.n, dtype=bool)
+            mask[rows] = True
+        for target, values in ((self.position_gain, position_per_s), (self.speed_gain, speed_per_s)):
+            if values is None:
+                continue
+            if len(values) != 3:
+                raise ValueError("gains need one value per NED axis")
+            for i, v in enumerate(values):
+                target[i] = np.where(mask, v, target[i]) if self.batch else float(v)
 
     def set_reduced_axes(self, axes: str | Sequence[str]) -> None:
         """'yz' or 'xy' for all rows, or one entry per row of a batch."""
@@ -246,7 +264,7 @@ class SaosController:
         thrust_f = thr_f * self.thrust_max
 
         # 1. position -> speed -> acceleration setpoints (per NED axis)
-        kp, kv = p.position_gain_per_s, p.speed_gain_per_s
+        kp, kv = self.position_gain, self.speed_gain
         err = [ref.position_ned_m[i] - inp.position_ned_m[i] for i in range(3)]
         vsp = [kp[0] * err[0], kp[1] * err[1],
                xp.clip(kp[2] * err[2], -p.climb_speed_max_mps, p.descent_speed_max_mps)]
