@@ -82,6 +82,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return run_sweep_command(args, out)
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from sitl.commands import run_study_command
+    return run_study_command(args, out)
+
+
 def cmd_sitl_search(args: argparse.Namespace) -> int:
     from sitl.commands import run_search_command
     return run_search_command(args, out)
@@ -238,6 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     sweep = sub.add_parser("sweep", help="the paper's ablation: presets x random references, batched in-process")
     _add_flight_setup_args(sweep, PLANT_MODEL_CHOICES)
+    sweep.add_argument("--scenario", nargs="?", const="", metavar="NAME",
+                       help="a bundled scenario (configs/scenarios) or scenario file; alone: list them")
     sweep.add_argument("--presets", help="comma-separated presets or 'all' (default all six)")
     sweep.add_argument("--axes", help="reduced variant: yz, xy, both (default: the aircraft file's)")
     sweep.add_argument("--refs", type=int, help="number of reference positions (default 300)")
@@ -254,6 +261,29 @@ def build_parser() -> argparse.ArgumentParser:
                                                         "reference indices")
     sweep.add_argument("--no-plots", action="store_true", help="write CSV and JSON only")
     sweep.set_defaults(func=cmd_sweep)
+
+    study = sub.add_parser("study", help="the simulator's studies: what makes BASE circle (circling), the gain "
+                                         "map (gains)")
+    study_sub = study.add_subparsers(dest="study_command", required=True)
+    circ = study_sub.add_parser("circling", help="the circling factor study: one sourced factor at a time")
+    circ.add_argument("--cases", metavar="I,J", help="case indices (default: all; --list shows them)")
+    circ.add_argument("--list", action="store_true", help="list the cases with their sources and exit")
+    circ.add_argument("--tables", metavar="ROWS_CSV", help="print the table from a saved rows.csv and exit")
+    gains = study_sub.add_parser("gains", help="the gain map: converged / circling / diverged over a grid of "
+                                               "longitudinal x vertical position gains, as heat maps")
+    gains.add_argument("--x-gains", metavar="K1,K2,...", help="longitudinal position gains [1/s] (default six "
+                                                              "from 0.5 to 3)")
+    gains.add_argument("--z-gains", metavar="K1,K2,...", help="vertical position gains [1/s] (default six from "
+                                                              "0.5 to 3)")
+    for p in (circ, gains):
+        p.add_argument("--scenario", help="sweep scenario the study starts from (default: default)")
+        p.add_argument("--presets", help="comma-separated presets (circling: BASE; gains: BASE,SAOS)")
+        p.add_argument("--axes", help="reduced variant of the switching presets: yz, xy, both")
+        p.add_argument("--refs", type=int, help="references per case or cell (default 100)")
+        p.add_argument("--duration", type=float, help="seconds per run (default 100)")
+        p.add_argument("--seed", type=int, help="seed (default 1)")
+        p.add_argument("--out", help="output folder (default <study>-<date>-<time>)")
+        p.set_defaults(func=cmd_study)
     return parser
 
 

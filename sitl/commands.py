@@ -133,12 +133,34 @@ def print_circling_table(sr, out: Console) -> None:
     out.print(table)
 
 
+def print_scenarios(out: Console) -> int:
+    from .scenario import load_scenario, scenario_names
+    for name in scenario_names():
+        sc = load_scenario(name)
+        out.print(f"[bold]{name}[/bold]: {sc.description}")
+        for key, value in sc.sweep.items():
+            out.print(f"    sweep.{key} = {value}")
+        for c in sc.changes:
+            out.print(f"    {c.key} = {c.value}  ({c.source})")
+    return 0
+
+
+def scenario_values(args: argparse.Namespace):
+    """The scenario named by ``--scenario`` (or ``default``) and the sweep values with the command
+    line's on top."""
+    from .scenario import load_scenario
+    scenario = load_scenario(getattr(args, "scenario", None) or "default")
+    return scenario, {**scenario.sweep, **_sweep_values(args)}
+
+
 def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
     from .report import write_outputs
     from .sweep import load_sweep_params, parse_vary, resolve_settings, run_sweep
-    values = _sweep_values(args)
+    if getattr(args, "scenario", None) == "":
+        return print_scenarios(out)
+    scenario, values = scenario_values(args)
     base = load_sweep_params(values)
-    settings = resolve_settings(base, parse_vary(args.vary), values)
+    settings = resolve_settings(base, parse_vary(args.vary), values, fixed=scenario.fixed)
     out_dir = Path(args.out) if args.out else Path(datetime.datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
     try:   # find out before a long sweep, not after it
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -148,7 +170,8 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
     except OSError as exc:
         raise ConfigError([f"--out {out_dir}: cannot write there: {exc.strerror or exc}"]) from None
     runs = len(settings)
-    out.print(f"{runs} setting(s) x {base.references} references x {base.duration_s:g} s; writing to {out_dir}")
+    out.print(f"scenario {scenario.name}: {runs} setting(s) x {base.references} references x {base.duration_s:g} s; "
+              f"writing to {out_dir}")
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
         tasks = [bar.add_task(s.label, total=s.sweep.duration_s) for s in settings]
@@ -159,9 +182,9 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
         result = run_sweep(settings, progress)
     print_tables(result, out)
     try:
-        written = write_outputs(result, out_dir, plots=not args.no_plots)
+        written = write_outputs(result, out_dir, plots=not args.no_plots, scenario=scenario.name)
     except ImportError:
-        written = write_outputs(result, out_dir, plots=False)
+        written = write_outputs(result, out_dir, plots=False, scenario=scenario.name)
         out.print("matplotlib is not installed (pip install 'saos-companion[plots]'): CSV and JSON only")
     out.print("wrote " + ", ".join(str(p) for p in written))
     return 0
@@ -291,4 +314,99 @@ def run_sitl(args, out: Console) -> int:
         server.stop()
         if truth is not None:
             truth.close()
+    return 0
+
+
+def _study_out_dir(args: argparse.Namespace, prefix: str) -> Path:
+    out_dir = Path(args.out) if args.out else Path(datetime.datetime.now().strftime(f"{prefix}-%Y%m%d-%H%M%S"))
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError([f"--out {out_dir}: cannot write there: {exc.strerror or exc}"]) from None
+    return out_dir
+
+
+def _study_values(args: argparse.Namespace, default_presets: str) -> tuple[Any, dict[str, Any]]:
+    args.set = []
+    args.refs = args.refs if args.refs is not None else 100
+    args.presets = args.presets or default_presets
+    for name, v in (("--refs", args.refs), ("--duration", args.duration)):
+        if v is not None and (not math.isfinite(v) or v <= 0):
+            raise ConfigError([f"{name}: expected a positive number, got {v}"])
+    return scenario_values(args)
+
+
+def run_study_command(args: argparse.Namespace, out: Console) -> int:
+    if args.study_command == "circling":
+        return run_circling_study(args, out)
+    return run_gain_study(args, out)
+
+
+def run_circling_study(args: argparse.Namespace, out: Console) -> int:
+    from . import circling_study as cs
+    if args.list:
+        for i, case in enumerate(cs.CASES):
+            changes = ", ".join(f"{k}={v}" for k, v in {**case.changes, **case.sweep}.items()) or "-"
+            out.print(f"{i:2d}  {case.name}: {changes}\n      source: {case.source}")
+        return 0
+    if args.tables:
+        out.print("\n".join(cs.factor_table(cs.read_rows(Path(args.tables)))), soft_wrap=True)
+        return 0
+    scenario, values = _study_values(args, "BASE")
+    picked = cs.parse_cases(args.cases)
+    out_dir = _study_out_dir(args, "circling-study")
+    rows: list[dict[str, Any]] = []
+    duration = float(values.get("duration_s", 100.0))
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f}"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
+        task = bar.add_task(f"{len(picked)} cases", total=len(picked) * duration)
+        for k, i in enumerate(picked):
+            case = cs.CASES[i]
+            cs_fixed = {**scenario.fixed, **case.changes}
+            case = cs.Case(case.name, cs_fixed, case.source, case.sweep)
+            bar.update(task, description=f"case {k + 1}/{len(picked)}: {case.name}")
+            rows += cs.run_case(case, values, lambda t, k=k: bar.update(task, completed=k * duration + t))
+            cs.write_rows(rows, out_dir / "rows.csv")       # after every case: an interrupted study keeps its rows
+    out.print("\n".join(cs.factor_table(rows)), soft_wrap=True)
+    out.print(f"wrote {out_dir / 'rows.csv'}")
+    return 0
+
+
+def run_gain_study(args: argparse.Namespace, out: Console) -> int:
+    from . import gain_study as gs
+    from .sweep import load_sweep_params, resolve_settings
+    x_gains = gs.parse_gains(args.x_gains, "--x-gains")
+    z_gains = gs.parse_gains(args.z_gains, "--z-gains")
+    scenario, values = _study_values(args, "BASE,SAOS")
+    setting = resolve_settings(load_sweep_params(values), [], values, fixed=scenario.fixed)[0]
+    out_dir = _study_out_dir(args, "gains")
+    configs = len(gs.plan(setting.sweep.preset_list(), setting.sweep.variants(setting.aircraft), (0,), (0,), 1, 0))
+    out.print(f"scenario {scenario.name}: {len(x_gains)} x {len(z_gains)} gains x {configs} configuration(s) x "
+              f"{setting.sweep.references} references x {setting.sweep.duration_s:g} s, one batch of "
+              f"{len(x_gains) * len(z_gains) * configs * setting.sweep.references} runs")
+    with Progress(TextColumn("gain map"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
+        task = bar.add_task("", total=setting.sweep.duration_s)
+        gm = gs.run_gain_map(setting, x_gains, z_gains, lambda t: bar.update(task, completed=t))
+    gs.write_cells(gm, out_dir / "cells.csv")
+    written = [out_dir / "cells.csv"]
+    for preset, variant in gs.configurations(gm):
+        table = Table(title=f"{preset if variant == '-' else f'{preset} ({variant})'}: converged / circling / "
+                            "diverged [%] per cell (rows: vertical gain, columns: longitudinal gain)")
+        table.add_column("z \\ x", justify="right")
+        for kx in gm.x_gains:
+            table.add_column(f"{kx:g}", justify="right")
+        for i, kz in enumerate(gm.z_gains):
+            cells = [gs.grid(gm, preset, variant, k)[i] for k in ("converged_pct", "circling_pct", "diverged_pct")]
+            table.add_row(f"{kz:g}", *(f"{cells[0][j]:.0f}/{cells[1][j]:.0f}/{cells[2][j]:.0f}"
+                                       for j in range(len(gm.x_gains))))
+        out.print(table)
+    try:
+        written += gs.plot(gm, out_dir, f"scenario {scenario.name}")
+    except ImportError:
+        out.print("matplotlib is not installed (pip install 'saos-companion[plots]'): no PNG written")
+    out.print(f"flown in {gm.wall_s:.1f} s wall; wrote " + ", ".join(str(p) for p in written))
     return 0

@@ -266,11 +266,11 @@ def write_run_logs(result: SweepResult, out_dir: Path) -> list[Path]:
     return written
 
 
-def write_outputs(result: SweepResult, out_dir: Path, plots: bool = True) -> list[Path]:
+def write_outputs(result: SweepResult, out_dir: Path, plots: bool = True, scenario: str = "default") -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     written = [out_dir / "runs.csv", out_dir / "summary.json"]
     write_runs_csv(result, written[0])
-    write_summary_json(result, written[1], {"wall_s": result.wall_s})
+    write_summary_json(result, written[1], {"wall_s": result.wall_s, "scenario": scenario})
     written += write_run_logs(result, out_dir)
     if not plots:
         return written

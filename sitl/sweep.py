@@ -152,14 +152,23 @@ def parse_vary(items: list[str]) -> list[tuple[str, list[Any]]]:
 
 
 def resolve_settings(base: SweepParams, vary: list[tuple[str, list[Any]]],
-                     sweep_values: dict[str, Any] | None = None) -> list[Setting]:
-    """The cartesian product of the varied values, each loaded and validated (all errors at once)."""
+                     sweep_values: dict[str, Any] | None = None,
+                     fixed: dict[str, Any] | None = None) -> list[Setting]:
+    """The cartesian product of the varied values, each loaded and validated (all errors at once).
+
+    ``fixed`` holds scoped keys (``wind.ojf_ramp.speed_mps``) set in every setting beneath the varied
+    ones — a scenario's changes from the bundled files; they do not appear in the labels."""
     combos = list(itertools.product(*[[(k, v) for v in values] for k, values in vary])) or [()]
     settings, errors = [], []
+    for key in fixed or {}:
+        if key.split(".", 1)[0] not in SCOPES or "." not in key:
+            errors.append(f"{key}: the key must start with one of {', '.join(s + '.' for s in SCOPES)}")
+    if errors:
+        raise ConfigError(errors)
     for combo in combos:
         values = dict(combo)
         scoped: dict[str, dict[str, Any]] = {s: {} for s in SCOPES}
-        for key, value in values.items():
+        for key, value in {**(fixed or {}), **values}.items():
             scope, rest = key.split(".", 1)
             scoped[scope][rest] = value
         try:
@@ -266,6 +275,7 @@ class Group:
     preset: str
     variant: str          # "yz"/"xy" for switching presets, "-" for the others
     rows: slice
+    position_gain_per_s: tuple[float, float, float] | None = None   # None: the aircraft file's (a gain study sets it)
 
 
 @dataclass
@@ -306,13 +316,15 @@ def plan_groups(presets: list[str], variants: list[str], m: int) -> list[Group]:
 def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
                 progress: Callable[[float], None] | None = None,
                 timings: dict[str, list[int]] | None = None,
-                probes: Sequence[Callable[[Tick, BatchFlight], None]] = ()) -> SettingResult:
+                probes: Sequence[Callable[[Tick, BatchFlight], None]] = (),
+                groups: list[Group] | None = None, record_trajectory: bool = True) -> SettingResult:
     """Fly one setting; ``probes`` see every controller tick with the flight (for studies that need
-    more than the metrics)."""
+    more than the metrics); ``groups`` replaces the setting's preset x variant plan (each group
+    ``refs.shape[1]`` consecutive rows, optionally with its own position gains)."""
     import time
     sw = setting.sweep
     m = refs.shape[1]
-    groups = plan_groups(sw.preset_list(), sw.variants(setting.aircraft), m)
+    groups = groups or plan_groups(sw.preset_list(), sw.variants(setting.aircraft), m)
     n = m * len(groups)
     field_ = build_wind(setting.wind_cfg, n=n, seed=sw.seed + 1, streams=m)   # paired over presets
     R = np.tile(refs, (1, len(groups)))
@@ -325,6 +337,9 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
     flight = BatchFlight(setting.aircraft, setting.plant, setting.aero, field_, R, np.full(n, heading),
                          initial_state(trim, S), presets, axes, sw.sim, seed=sw.seed + 2,
                          stall_time_s=sw.protocol.stall_time_s, noise_streams=m)
+    for g in groups:
+        if g.position_gain_per_s is not None:
+            flight.ctrl.set_gains(position_per_s=g.position_gain_per_s, rows=g.rows)
     metrics = Metrics(sw.protocol, R, heading, sw.duration_s)
     every = max(int(round(1.0 / (TRAJECTORY_RATE_HZ * setting.aircraft.controller.period_s))), 1)
     traj_t: list[float] = []
@@ -343,7 +358,7 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
             run_logs[key].append((tick.t, s.x[row], s.y[row], s.z[row], s.vx[row], s.vy[row], s.vz[row], s.roll[row],
                                   s.pitch[row], s.yaw[row], s.thrust_n[row], tick.aoa_rad[row], tick.throttle[row],
                                   bool(tick.reduced[row]), bool(tick.active[row])))
-        if ticks[0] % every == 0:
+        if record_trajectory and ticks[0] % every == 0:
             traj_t.append(tick.t)
             traj.append(np.stack([s.x, s.y, s.z]).astype(np.float32))
         ticks[0] += 1
@@ -352,7 +367,8 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
     flight.run(sw.duration_s, [observe, *(lambda tick, probe=probe: probe(tick, flight) for probe in probes)],
                progress, timings)
     result = metrics.finish(sw.duration_s)
-    return SettingResult(setting, refs, starts, groups, result, np.array(traj_t), np.array(traj), heading,
+    trajectory = np.array(traj) if traj else np.zeros((0, 3, n), dtype=np.float32)
+    return SettingResult(setting, refs, starts, groups, result, np.array(traj_t), trajectory, heading,
                          time.perf_counter() - t0, run_logs)
 
 

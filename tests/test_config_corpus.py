@@ -1,7 +1,7 @@
 """A corpus of malformed configuration files: `saos` rejects each with one line naming the file and the key.
 
 ``tests/data/bad_configs/<kind>/*.yaml`` holds one problem per file, for every kind of configuration
-file (aircraft, companion, sitl, plant, wind) and every way a user gets one wrong: not YAML, not text,
+file (aircraft, companion, sitl, plant, wind, sweep scenarios) and every way a user gets one wrong: not YAML, not text,
 not a mapping, unknown keys, wrong types, NaN and infinities, huge numbers, out of range, not among the
 choices, keys given twice, sections given as values, constraints across fields, missing referenced
 files. ``expected.yaml`` says per file which key the line must name and what it must say. Each file
@@ -26,13 +26,14 @@ from saos_companion.config import CONFIG_DIR, load_aircraft_config, read_yaml
 from saos_companion.runtime.config import load_companion_config
 from sitl.autopilot.config import load_sitl_config
 from sitl.plant.config import load_plant_config
+from sitl.scenario import load_scenario
 from sitl.wind import load_wind_config
 
 CORPUS = Path(__file__).resolve().parent / "data" / "bad_configs"
-KINDS = ("aircraft", "companion", "sitl", "plant", "wind")
+KINDS = ("aircraft", "companion", "sitl", "plant", "wind", "scenarios")
 MANIFEST = read_yaml(CORPUS / "expected.yaml")      # the project's own reader: a key given twice fails here
 LOADERS = {"aircraft": load_aircraft_config, "companion": load_companion_config, "sitl": load_sitl_config,
-           "plant": load_plant_config, "wind": load_wind_config}
+           "plant": load_plant_config, "wind": load_wind_config, "scenarios": load_scenario}
 
 
 def _free_udp_port() -> int:
@@ -51,6 +52,9 @@ def _command(kind: str, path: str, tmp_path: Path, key: str | None = None) -> li
     if kind == "sitl":          # no flight: 0 s; free ports, unless the file's link section is the case
         ports = [] if (key or "").startswith("link.") else ["--gcs-port", "0", "--port", str(_free_udp_port())]
         return ["sitl", "--config", path, "--duration", "0", "--quiet", *ports]
+    if kind == "scenarios":     # a sweep of one short run, if a file were wrongly accepted
+        return ["sweep", "--scenario", path, "--refs", "1", "--duration", "1", "--no-plots", "--out",
+                str(tmp_path / "sweep")]
     out = ["--out", str(tmp_path / "map.png"), "--resolution", "0.5"]
     if kind == "plant":
         return ["sitl", "map", "--aircraft", path, "--wind", "ojf_ramp", *out]

@@ -1,0 +1,176 @@
+"""The circling factor study (docs/circling.md): why does our BASE circle so rarely, and what was
+the paper's "neither converged nor diverged"?
+
+Every case changes one thing against the default scenario — a factor the paper or the original
+implementation names, each value with its source — and flies the chosen presets (BASE by default)
+at seeded references drawn from that case's own zero-throttle region (a factor such as the tunnel
+speed moves it), displaced starts, the paper's protocol and the circling class (``sitl.circling``).
+Within a case every preset meets the same references, starts and noise (paired); across cases the
+references differ, because the region does.
+
+    saos study circling --refs 100 --duration 100 --out circling-study     # every case, ~15 min
+    saos study circling --cases 0,3 --presets BASE,SAOS --axes both        # a subset
+    saos study circling --tables circling-study/rows.csv                   # the table again
+
+writes ``rows.csv`` (one row per case x preset/variant) and prints the factor table.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from saos_companion.params import ConfigError
+
+# The original implementation's airframe files (tudelft/paparazzi, branch never_landing_drone,
+# conf/airframes/TUDELFT/): the Eclipson's position / speed gains per setting, as the paper's §II
+# describes them (indoor: higher longitudinal gains; outdoor: higher altitude gains).
+EARLY_INDOOR_GAINS = {"aircraft.controller.position_gain_per_s": [2.0, 1.0, 0.7],
+                      "aircraft.controller.speed_gain_per_s": [3.2, 1.8, 1.2]}
+NPS_SIMULATION_GAINS = {"aircraft.controller.position_gain_per_s": [2.5, 1.0, 1.5],
+                        "aircraft.controller.speed_gain_per_s": [3.2, 1.8, 1.2]}
+OUTDOOR_DUNE_GAINS = {"aircraft.controller.position_gain_per_s": [0.6, 0.8, 0.6],
+                      "aircraft.controller.speed_gain_per_s": [0.8, 1.0, 1.2]}
+ORIGINAL_BEHAVIOURS = {f"aircraft.controller.research.anchor_{k}": True
+                       for k in ("thrust_bounds", "active_set", "thrust_from_pitch", "unit_mass")}
+# Static thrust of an 8-inch propeller (the plant file's propeller_diameter_m): T = C_T rho n^2 D^4 with
+# C_T ~ 0.10 (UIUC propeller data site, 8-inch APC-class propellers, static) at ~11 700 rpm (a 1400 KV
+# motor on 3S, loaded to ~75 % of its no-load speed): 7.9 N, a thrust-to-weight of 1.1 for 0.716 kg.
+PROPELLER_THRUST_N = 7.9
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    changes: dict[str, Any]
+    source: str
+    sweep: dict[str, Any] = field(default_factory=dict)
+
+
+CASES: list[Case] = [
+    Case("default", {}, "the bundled scenario: analytic OJF ramp at 10.5 m/s, the original's OJF gains"),
+    Case("tunnel speed 9.2 m/s", {"wind.ojf_ramp.speed_mps": 9.2},
+         "paper §VI-A, the Eclipson's flight figure: nominal 10.5 m/s, measured 9.2 m/s"),
+    Case("tunnel speed 7 m/s", {"wind.ojf_ramp.speed_mps": 7.0}, "paper §IV: the simulation's nominal speed"),
+    Case("plant thrust 7.9 N", {"plant.propulsion.thrust_max_n": PROPELLER_THRUST_N},
+         "8-inch propeller static thrust (C_T 0.10, 11 700 rpm); the controller keeps 24 m/s^2"),
+    Case("plant thrust 7.9 N, controller matched",
+         {"plant.propulsion.thrust_max_n": PROPELLER_THRUST_N,
+          "aircraft.airframe.thrust_max_specific_mps2": round(PROPELLER_THRUST_N / 0.716, 2)},
+         "as above, and the controller's thrust model set to it"),
+    Case("references in the feasible band", {}, "paper §V-C: references preset near a feasible soaring region "
+         "(here |excess| <= 0.1 m/s, the map's white band)", {"region_excess_mps": 0.1}),
+    Case("references in a box", {}, "paper §IV: random reference positions in the wind field (the box "
+         "x 0..2 m, |y| < 0.3 m, height 1.5..3.2 m)", {"region": "box"}),
+    Case("gains: early indoor airframe", EARLY_INDOOR_GAINS,
+         "indoor_without_90_eclipson_soaring_pixhawk4.xml: POS_GAIN 2.0/1.0/0.7, SPEED_GAIN 3.2/1.8/1.2 "
+         "(§II indoor: high longitudinal gains)"),
+    Case("gains: NPS simulation airframe", NPS_SIMULATION_GAINS,
+         "NPS_eclipson.xml (the original's simulation): POS_GAIN 2.5/1.0/1.5, SPEED_GAIN 3.2/1.8/1.2"),
+    Case("gains: outdoor dune airframe", OUTDOOR_DUNE_GAINS,
+         "eclipson_outdoor_dune.xml: POS_GAIN 0.6/0.8/0.6, SPEED_GAIN 0.8/1.0/1.2 (§II outdoor)"),
+    Case("attitude response of the NPS airframe",
+         {"plant.inner_loop.natural_frequency_radps": [3.87, 3.16, 3.16],
+          "plant.inner_loop.damping_ratio": [0.84, 1.19, 0.79]},
+         "NPS_eclipson.xml REF_ERR 15/10/10, REF_RATE 6.5/7.5/5 (the OJF airframe: 85/95/80, 16.5/17.5/15)"),
+    Case("controller at 500 Hz", {"aircraft.controller.rate_hz": 500.0},
+         "the original's PERIODIC_FREQUENCY (the guidance ran at 500 Hz)", {"sim.plant_rate_hz": 500.0}),
+    Case("turbulence 0.5 %", {"wind.turbulence.intensity": 0.005},
+         "a low-turbulence open jet's core (TU Delft describes the OJF as low-turbulence)"),
+    Case("turbulence 2 %", {"wind.turbulence.intensity": 0.02}, "the shear layers and the ramp's own turbulence"),
+    Case("the original's behaviours", ORIGINAL_BEHAVIOURS,
+         "the code the paper's BASE ran: thrust bounds in motor units, active-set slack 1.0, T = g sin(theta) "
+         "in G, unit mass"),
+    Case("heading disturbance 4 deg", {"plant.inner_loop.heading_disturbance_deg": 4.0},
+         "the roll oscillations of the paper's flights (docs/fidelity.md)"),
+    Case("wing CLmax = the section's", {"plant.aero.cl_max_factor": 1.0},
+         "NACA 1410 section CLmax at Re 1.5e5 without the 3-D reduction (the lift the wing can make)"),
+    Case("6-DOF plant", {}, "the rigid body with the emulated PX4 loop (docs/fidelity.md)",
+         {"sim.plant_model": "sixdof"}),
+    Case("ramp foot 2.0 m from the outlet", {"wind.ojf_ramp.ramp_foot_m": 2.0},
+         "no source (the facility drawing is not public): room for the jet core ahead of the ramp"),
+]
+
+COLUMNS = ("case", "preset", "variant", "runs", "converged_pct", "diverged_pct", "circling_pct",
+           "steady_throttle_pct", "unsettled_pct", "circled_before_diverging", "diverged_std", "diverged_stall",
+           "diverged_left", "mean_throttle_pct", "circle_period_s", "circle_amplitude_along_cm",
+           "circle_amplitude_up_cm", "circles_horizontal", "circles_vertical", "circles_counterclockwise",
+           "circling_throttle_pct", "throttle_spikes_per_min", "throttle_integral_s", "offset_along_cm",
+           "offset_up_cm", "rms_roll_deg", "wall_s")
+
+
+def parse_cases(text: str | None) -> list[int]:
+    if not text:
+        return list(range(len(CASES)))
+    try:
+        picked = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError([f"--cases {text}: expected indices like 0,3"]) from None
+    bad = [i for i in picked if not 0 <= i < len(CASES)]
+    if bad:
+        raise ConfigError([f"--cases: {bad} outside 0..{len(CASES) - 1}"])
+    return picked
+
+
+def run_case(case: Case, sweep_values: dict[str, Any],
+             progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
+    """Every chosen preset for one case; one dict per row of the table."""
+    from .report import summarise
+    from .sweep import load_sweep_params, resolve_settings, run_sweep
+    values = {**sweep_values, **case.sweep}
+    settings = resolve_settings(load_sweep_params(values), [], values, fixed=case.changes)
+    result = run_sweep(settings, (lambda i, t: progress(t)) if progress else None)
+    rows = []
+    for sr in result.settings:
+        for row in summarise(sr):
+            rows.append({**row, "case": case.name, "wall_s": sr.wall_s})
+    return rows
+
+
+def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError as exc:
+        raise ConfigError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    if not rows or set(COLUMNS) - set(rows[0]):
+        raise ConfigError([f"{path}: not a circling-study rows.csv (expected the columns {', '.join(COLUMNS)})"])
+    return rows
+
+
+def _num(v: Any) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def factor_table(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown: per case and configuration, the five classes and what the circles look like."""
+    def f(v: Any, d: int = 0) -> str:
+        x = _num(v)
+        return "-" if not math.isfinite(x) else f"{x:.{d}f}"
+    lines = ["| case | configuration | conv. | circling | steady thr. | unsettled | div. (std/stall/left) | "
+             "mean throttle | circles: period, along x up, h/v | spikes/min |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        label = r["preset"] if r["variant"] == "-" else f"{r['preset']} ({r['variant']})"
+        circles = (f"{f(r['circle_period_s'], 1)} s, {f(r['circle_amplitude_along_cm'])} x "
+                   f"{f(r['circle_amplitude_up_cm'])} cm, {r['circles_horizontal']}/{r['circles_vertical']}"
+                   if _num(r["circling_pct"]) > 0 else "-")
+        lines.append(f"| {r['case']} | {label} | {f(r['converged_pct'])} % | {f(r['circling_pct'])} % | "
+                     f"{f(r['steady_throttle_pct'])} % | {f(r['unsettled_pct'])} % | {f(r['diverged_pct'])} % "
+                     f"({r['diverged_std']}/{r['diverged_stall']}/{r['diverged_left']}) | "
+                     f"{f(r['mean_throttle_pct'], 1)} % | {circles} | {f(r['throttle_spikes_per_min'], 2)} |")
+    return lines

@@ -1,0 +1,8 @@
+description: x
+changes:
+  - key: wind.ojf_ramp.speed_mps
+    value: 9.2
+    source: a
+  - key: wind.ojf_ramp.speed_mps
+    value: 9.0
+    source: b

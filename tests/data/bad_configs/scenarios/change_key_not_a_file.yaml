@@ -1,0 +1,5 @@
+description: x
+changes:
+  - key: sweep.references
+    value: 9
+    source: a paper

@@ -1,0 +1,6 @@
+description: x
+changes:
+  - key: wind.ojf_ramp.speed_mps
+    value: 9.2
+    source: a
+    sorce: b

@@ -1,0 +1,5 @@
+description: x
+changes:
+  - key: wind.ojf_ramp.speed_mps
+    value: -3
+    source: a paper

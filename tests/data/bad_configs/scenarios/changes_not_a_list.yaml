@@ -1,0 +1,3 @@
+description: x
+changes:
+  key: wind.ojf_ramp.speed_mps

@@ -1,0 +1,2 @@
+description: x
+sweep: 12

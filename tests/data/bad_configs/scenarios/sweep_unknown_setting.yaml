@@ -1,0 +1,3 @@
+description: x
+sweep:
+  referencez: 10

@@ -1,0 +1,2 @@
+description: x
+change: []
