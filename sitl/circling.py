@@ -15,9 +15,13 @@ the last ``analysis_s`` of each run, sampled at ``sample_rate_hz``:
 4. the same fit on the first and the second half of the span says whether it decays.
 
 A run **circles** when the fundamental carries at least ``min_power_share`` of the (detrended)
-motion, its major semi-axis is at least ``min_amplitude_m``, the ellipse is open (minor / major at
-least ``min_axis_ratio``: the two axes out of phase, so the path encloses an area) and it does not
-decay (second-half amplitude at least ``min_sustain_ratio`` of the first half's).
+motion, its major semi-axis is at least ``min_amplitude_m``, both axes take part (the smaller of
+the along and up amplitudes at least ``min_participation`` of the larger: overshooting "in the
+perpendicular axis", §II) and it does not decay (second-half amplitude at least
+``min_sustain_ratio`` of the first half's). Its **shape** is an ``ellipse`` when the path encloses
+an area (minor / major at least ``min_axis_ratio``: the two axes out of phase) and ``diagonal``
+otherwise — a back-and-forth along a tilted line, forward and down, back and up: the paper's
+second pattern (§II, pitch driving both axes), which a strict "encloses an area" test would miss.
 
 Classes (``CLASSES``), for the non-diverged, non-converged runs of the paper's protocol:
 ``circling``; ``steady_throttle`` — not circling and the last window's STD below the convergence
@@ -37,6 +41,7 @@ from saos_companion.params import param
 
 CLASSES = ("converged", "steady_throttle", "circling", "unsettled", "diverged")
 ORIENTATIONS = ("", "horizontal", "vertical")
+SHAPES = ("", "ellipse", "diagonal")
 
 
 @dataclass(frozen=True)
@@ -49,8 +54,10 @@ class CirclingParams:
     min_amplitude_m: float = param(0.05, "a circle's major semi-axis is at least this", "m", min=0.0)
     min_power_share: float = param(0.5, "the dominant period carries at least this share of the detrended "
                                    "along + up variance", min=0.0, max=1.0)
-    min_axis_ratio: float = param(0.05, "minor / major semi-axis at least this: the path encloses an area (the "
-                                  "two axes at least a few degrees out of phase)", min=0.0, max=1.0)
+    min_participation: float = param(0.2, "the smaller of the along / up amplitudes at least this share of the "
+                                     "larger: both axes oscillate", min=0.0, max=1.0)
+    min_axis_ratio: float = param(0.05, "an ellipse (the path encloses an area) when minor / major is at least "
+                                  "this, a diagonal back-and-forth below it", min=0.0, max=1.0)
     min_sustain_ratio: float = param(0.6, "the second half's amplitude at least this share of the first "
                                      "half's (an oscillation decaying with a time constant under ~40 s is "
                                      "not sustained)", min=0.0)
@@ -71,6 +78,13 @@ class Oscillation:
     power_share: np.ndarray
     sustain_ratio: np.ndarray
     circling: np.ndarray          # the criteria above, regardless of the protocol's verdict
+
+    ellipse: np.ndarray = None    # circling with minor / major >= min_axis_ratio
+
+    @property
+    def shape(self) -> np.ndarray:
+        """'ellipse' or 'diagonal' where circling, '' elsewhere."""
+        return np.where(self.circling, np.where(self.ellipse, SHAPES[1], SHAPES[2]), SHAPES[0])
 
     @property
     def orientation(self) -> np.ndarray:
@@ -134,7 +148,8 @@ def analyse(t: np.ndarray, along_m: np.ndarray, up_m: np.ndarray, valid: np.ndar
     z = _detrend(t, up_m, valid)
     nan = np.full(n, np.nan)
     if span <= 2.0 * p.min_period_s or k < 8:
-        return Oscillation(nan, nan, nan, nan, nan, nan, np.zeros(n, bool), nan, nan, nan, np.zeros(n, bool))
+        return Oscillation(nan, nan, nan, nan, nan, nan, np.zeros(n, bool), nan, nan, nan, np.zeros(n, bool),
+                           np.zeros(n, bool))
     # periodogram on a 4x oversampled grid between two cycles per span and the shortest period
     f_lo, f_hi = 2.0 / span, 1.0 / p.min_period_s
     freqs = np.arange(f_lo, f_hi + 1e-12, 0.25 / span)
@@ -159,12 +174,13 @@ def analyse(t: np.ndarray, along_m: np.ndarray, up_m: np.ndarray, valid: np.ndar
         amp.append(_ellipse(pa, pu)[0])
     sustain = amp[1] / np.maximum(amp[0], 1e-12)
     enough = valid.sum(axis=1) * (span / max(k - 1, 1)) >= 2.0 / f0 - 1e-9
-    circling = (enough & (share >= p.min_power_share) & (major >= p.min_amplitude_m)
-                & (minor >= p.min_axis_ratio * major) & (sustain >= p.min_sustain_ratio))
     amp_along = np.hypot(*fa)
     amp_up = np.hypot(*fu)
+    both = np.minimum(amp_along, amp_up) >= p.min_participation * np.maximum(amp_along, amp_up)
+    circling = (enough & (share >= p.min_power_share) & (major >= p.min_amplitude_m) & both
+                & (sustain >= p.min_sustain_ratio))
     out = Oscillation(1.0 / f0, amp_along, amp_up, major, minor, tilt, det > 0.0, math.pi * np.abs(det), share,
-                      sustain, circling)
+                      sustain, circling, circling & (minor >= p.min_axis_ratio * major))
     for name in ("period_s", "amplitude_along_m", "amplitude_up_m", "semi_major_m", "semi_minor_m", "tilt_deg",
                  "area_m2", "power_share", "sustain_ratio"):
         setattr(out, name, np.where(enough, getattr(out, name), np.nan))

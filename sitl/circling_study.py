@@ -97,9 +97,12 @@ CASES: list[Case] = [
 COLUMNS = ("case", "preset", "variant", "runs", "converged_pct", "diverged_pct", "circling_pct",
            "steady_throttle_pct", "unsettled_pct", "circled_before_diverging", "diverged_std", "diverged_stall",
            "diverged_left", "mean_throttle_pct", "circle_period_s", "circle_amplitude_along_cm",
-           "circle_amplitude_up_cm", "circles_horizontal", "circles_vertical", "circles_counterclockwise",
+           "circle_amplitude_up_cm", "circles_horizontal", "circles_vertical", "circles_ellipse", "circles_diagonal",
+           "circles_counterclockwise",
            "circling_throttle_pct", "throttle_spikes_per_min", "throttle_integral_s", "offset_along_cm",
-           "offset_up_cm", "rms_roll_deg", "wall_s")
+           "offset_up_cm", "rms_roll_deg", "wall_s",
+           *(f"{side}_{what}" for side in ("red", "white", "blue")
+             for what in ("refs", "converged_pct", "circling_pct", "diverged_pct")))
 
 
 def parse_cases(text: str | None) -> list[int]:
@@ -125,9 +128,35 @@ def run_case(case: Case, sweep_values: dict[str, Any],
     result = run_sweep(settings, (lambda i, t: progress(t)) if progress else None)
     rows = []
     for sr in result.settings:
-        for row in summarise(sr):
-            rows.append({**row, "case": case.name, "wall_s": sr.wall_s})
+        sides = contour_sides(sr)
+        for g, row in zip(sr.groups, summarise(sr)):
+            rows.append({**row, **side_outcomes(sr, g, sides), "case": case.name, "wall_s": sr.wall_s})
     return rows
+
+
+def contour_sides(sr) -> Any:
+    """Per reference: +1 where zero throttle leaves more updraft than the band (the map's red), -1 where
+    it leaves less (blue, hovering needs throttle), 0 in the band (white)."""
+    import numpy as np
+    from .plant.trim import excess_updraft
+    from .wind import steady_wind
+    s = sr.setting
+    excess = excess_updraft(s.plant, s.aero, steady_wind(s.wind_cfg).components(0.0, *sr.refs))
+    band = s.sweep.feasible_band_mps
+    return np.where(np.nan_to_num(excess, nan=0.0) > band, 1, np.where(np.nan_to_num(excess, nan=0.0) < -band, -1, 0))
+
+
+def side_outcomes(sr, g, sides) -> dict[str, Any]:
+    """How the outcome follows the side of the zero-throttle contour the reference lies on."""
+    cls = sr.metrics["run_class"][g.rows]
+    out: dict[str, Any] = {}
+    for side, name in ((1, "red"), (0, "white"), (-1, "blue")):
+        on = sides == side
+        n = int(on.sum())
+        out[f"{name}_refs"] = n
+        for c in ("converged", "circling", "diverged"):
+            out[f"{name}_{c}_pct"] = 100.0 * float((cls[on] == c).sum()) / n if n else math.nan
+    return out
 
 
 def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
@@ -162,15 +191,31 @@ def factor_table(rows: list[dict[str, Any]]) -> list[str]:
         x = _num(v)
         return "-" if not math.isfinite(x) else f"{x:.{d}f}"
     lines = ["| case | configuration | conv. | circling | steady thr. | unsettled | div. (std/stall/left) | "
-             "mean throttle | circles: period, along x up, h/v | spikes/min |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "circled, then div. | mean throttle | circles: period, along x up, h/v | spikes/min |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         label = r["preset"] if r["variant"] == "-" else f"{r['preset']} ({r['variant']})"
         circles = (f"{f(r['circle_period_s'], 1)} s, {f(r['circle_amplitude_along_cm'])} x "
-                   f"{f(r['circle_amplitude_up_cm'])} cm, {r['circles_horizontal']}/{r['circles_vertical']}"
+                   f"{f(r['circle_amplitude_up_cm'])} cm, {r['circles_horizontal']}/{r['circles_vertical']}, "
+                   f"{r['circles_ellipse']}/{r['circles_diagonal']}"
                    if _num(r["circling_pct"]) > 0 else "-")
         lines.append(f"| {r['case']} | {label} | {f(r['converged_pct'])} % | {f(r['circling_pct'])} % | "
                      f"{f(r['steady_throttle_pct'])} % | {f(r['unsettled_pct'])} % | {f(r['diverged_pct'])} % "
                      f"({r['diverged_std']}/{r['diverged_stall']}/{r['diverged_left']}) | "
-                     f"{f(r['mean_throttle_pct'], 1)} % | {circles} | {f(r['throttle_spikes_per_min'], 2)} |")
+                     f"{r['circled_before_diverging']} | {f(r['mean_throttle_pct'], 1)} % | {circles} | {f(r['throttle_spikes_per_min'], 2)} |")
+    return lines
+
+
+def side_table(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown: the outcome by the side of the zero-throttle contour the reference lies on."""
+    def cell(r: dict[str, Any], side: str) -> str:
+        n = int(_num(r[f"{side}_refs"]) or 0)
+        if not n:
+            return "-"
+        return "/".join(f"{_num(r[f'{side}_{c}_pct']):.0f}" for c in ("converged", "circling", "diverged")) + f" ({n})"
+    lines = ["| case | configuration | too much updraft (red) | feasible band (white) | too little (blue) |",
+             "|---|---|---|---|---|"]
+    for r in rows:
+        label = r["preset"] if r["variant"] == "-" else f"{r['preset']} ({r['variant']})"
+        lines.append(f"| {r['case']} | {label} | {cell(r, 'red')} | {cell(r, 'white')} | {cell(r, 'blue')} |")
     return lines

@@ -119,7 +119,7 @@ def print_circling_table(sr, out: Console) -> None:
     table = Table(title="circling (sustained x-z oscillation over the last "
                         f"{sr.setting.sweep.protocol.circling.analysis_s:g} s) and throttle, non-diverged runs")
     for col in ("configuration", "circling", "steady thr.", "unsettled", "circled, then diverged", "period",
-                "amplitude along/up", "horizontal/vertical", "ccw", "throttle (circling)", "spikes/min",
+                "amplitude along/up", "horizontal/vertical", "ellipse/diagonal", "ccw", "throttle (circling)", "spikes/min",
                 "throttle integral"):
         table.add_column(col, justify="right" if col != "configuration" else "left")
     for row in summarise(sr):
@@ -127,10 +127,18 @@ def print_circling_table(sr, out: Console) -> None:
                       f"{row['steady_throttle_pct']:.1f} %", f"{row['unsettled_pct']:.1f} %",
                       str(row["circled_before_diverging"]), _fmt(row["circle_period_s"], 1) + " s",
                       f"{_fmt(row['circle_amplitude_along_cm'], 1)}/{_fmt(row['circle_amplitude_up_cm'], 1)} cm",
-                      f"{row['circles_horizontal']}/{row['circles_vertical']}", str(row["circles_counterclockwise"]),
+                      f"{row['circles_horizontal']}/{row['circles_vertical']}",
+                      f"{row['circles_ellipse']}/{row['circles_diagonal']}", str(row["circles_counterclockwise"]),
                       _fmt(row["circling_throttle_pct"], 1) + " %", _fmt(row["throttle_spikes_per_min"], 2),
                       _fmt(row["throttle_integral_s"], 2) + " s")
     out.print(table)
+    from .report import transitions
+    moves = transitions(sr)
+    if moves and moves[0]["circling_runs"]:
+        out.print(f"BASE's {moves[0]['circling_runs']} circling runs, flown by the others at the same reference: "
+                  + "; ".join(f"{t['to']} {t['converged']} converged, {t['circling']} circling, "
+                              f"{t['steady_throttle'] + t['unsettled']} neither, {t['diverged']} diverged"
+                              for t in moves))
 
 
 def print_scenarios(out: Console) -> int:
@@ -353,7 +361,8 @@ def run_circling_study(args: argparse.Namespace, out: Console) -> int:
             out.print(f"{i:2d}  {case.name}: {changes}\n      source: {case.source}")
         return 0
     if args.tables:
-        out.print("\n".join(cs.factor_table(cs.read_rows(Path(args.tables)))), soft_wrap=True)
+        rows = cs.read_rows(Path(args.tables))
+        out.print("\n".join(cs.factor_table(rows) + [""] + cs.side_table(rows)), soft_wrap=True)
         return 0
     scenario, values = _study_values(args, "BASE")
     picked = cs.parse_cases(args.cases)
@@ -370,7 +379,9 @@ def run_circling_study(args: argparse.Namespace, out: Console) -> int:
             bar.update(task, description=f"case {k + 1}/{len(picked)}: {case.name}")
             rows += cs.run_case(case, values, lambda t, k=k: bar.update(task, completed=k * duration + t))
             cs.write_rows(rows, out_dir / "rows.csv")       # after every case: an interrupted study keeps its rows
-    out.print("\n".join(cs.factor_table(rows)), soft_wrap=True)
+    out.print("\n".join(cs.factor_table(rows) + ["", "converged/circling/diverged [%] (references) by the "
+                                                  "side of the zero-throttle contour:"] + cs.side_table(rows)),
+              soft_wrap=True)
     out.print(f"wrote {out_dir / 'rows.csv'}")
     return 0
 

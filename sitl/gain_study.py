@@ -29,7 +29,7 @@ DEFAULT_GAINS = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)     # 1/s: spans the original's a
 SHARES = ("converged", "circling", "steady_throttle", "unsettled", "diverged")
 COLUMNS = ("preset", "variant", "x_gain_per_s", "z_gain_per_s", "runs", *(f"{c}_pct" for c in SHARES),
            "mean_throttle_pct", "circle_period_s", "circle_amplitude_along_cm", "circle_amplitude_up_cm",
-           "circles_horizontal", "circles_vertical")
+           "circles_horizontal", "circles_vertical", "circles_ellipse", "circles_diagonal")
 
 
 def parse_gains(text: str | None, name: str) -> tuple[float, ...]:
@@ -97,7 +97,7 @@ def run_gain_map(setting, x_gains, z_gains, progress: Callable[[float], None] | 
                       **{f"{c}_pct": 100.0 * float((cls == c).sum()) / n for c in SHARES},
                       "mean_throttle_pct": 100.0 * thr,
                       **{k: circ[k] for k in ("circle_period_s", "circle_amplitude_along_cm", "circle_amplitude_up_cm",
-                                              "circles_horizontal", "circles_vertical")}})
+                                              "circles_horizontal", "circles_vertical", "circles_ellipse", "circles_diagonal")}})
     return GainMap(tuple(x_gains), tuple(z_gains), cells, sr.wall_s, refs.shape[1], sr)
 
 

@@ -183,7 +183,7 @@ class Metrics:
             "run_class": run_class, "circled_before": diverged & osc.circling,
             "circle_period_s": osc.period_s, "circle_amplitude_along_m": osc.amplitude_along_m,
             "circle_amplitude_up_m": osc.amplitude_up_m, "circle_tilt_deg": osc.tilt_deg,
-            "circle_orientation": osc.orientation, "circle_counterclockwise": osc.counterclockwise & osc.circling,
+            "circle_orientation": osc.orientation, "circle_shape": osc.shape, "circle_counterclockwise": osc.counterclockwise & osc.circling,
             "circle_area_m2": osc.area_m2, "circle_power_share": osc.power_share,
             "throttle_spikes_per_min": np.where(flown_s > 0, self.spikes * per_min, np.nan),
             "throttle_integral_s": self.throttle_integral,

@@ -16,7 +16,7 @@ from .sweep import SettingResult, SweepResult
 RUN_COLUMNS = ("converged", "diverged", "reason", "diverged_at_s", "mean_std_m", "mean_throttle", "last_std_m",
                "last_throttle", "rms_roll_rad", "rms_lateral_m", "reduced_share", "offset_along_m",
                "offset_across_m", "offset_up_m", "run_class", "circled_before", "circle_period_s",
-               "circle_amplitude_along_m", "circle_amplitude_up_m", "circle_tilt_deg", "circle_orientation",
+               "circle_amplitude_along_m", "circle_amplitude_up_m", "circle_tilt_deg", "circle_orientation", "circle_shape",
                "circle_counterclockwise", "circle_area_m2", "throttle_spikes_per_min", "throttle_integral_s")
 
 
@@ -40,6 +40,7 @@ def circling_row(m: dict[str, Any], sl: slice) -> dict[str, Any]:
     circ = cls == "circling"
     keep = ~m["diverged"][sl]
     orient = m["circle_orientation"][sl][circ]
+    shape = m["circle_shape"][sl][circ]
     return {
         "circling_pct": 100.0 * circ.sum() / n,
         "steady_throttle_pct": 100.0 * (cls == "steady_throttle").sum() / n,
@@ -50,6 +51,8 @@ def circling_row(m: dict[str, Any], sl: slice) -> dict[str, Any]:
         "circle_amplitude_up_cm": 100.0 * _nanmedian(m["circle_amplitude_up_m"][sl][circ]),
         "circles_horizontal": int((orient == "horizontal").sum()),
         "circles_vertical": int((orient == "vertical").sum()),
+        "circles_ellipse": int((shape == "ellipse").sum()),
+        "circles_diagonal": int((shape == "diagonal").sum()),
         "circles_counterclockwise": int(m["circle_counterclockwise"][sl][circ].sum()),
         "throttle_spikes_per_min": _nanmean(m["throttle_spikes_per_min"][sl][keep]),
         "throttle_integral_s": _nanmean(m["throttle_integral_s"][sl][keep]),
@@ -90,6 +93,25 @@ def summarise(result: SettingResult) -> list[dict[str, Any]]:
     return rows
 
 
+def transitions(result: SettingResult, base: str = "BASE") -> list[dict[str, Any]]:
+    """Paired, reference by reference: what each other configuration made of the runs ``base``
+    circled (did the switch break the circle into a hover, or trade it for a divergence?)."""
+    from .circling import CLASSES
+    m = result.metrics
+    ref = next((g for g in result.groups if g.preset == base), None)
+    if ref is None:
+        return []
+    circled = m["run_class"][ref.rows] == "circling"
+    out = []
+    for g in result.groups:
+        if g is ref:
+            continue
+        cls = m["run_class"][g.rows][circled]
+        out.append({"from": base, "to": group_label(g.preset, g.variant), "circling_runs": int(circled.sum()),
+                    **{c: int((cls == c).sum()) for c in CLASSES}})
+    return out
+
+
 def write_runs_csv(result: SweepResult, path: Path) -> None:
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
@@ -117,6 +139,7 @@ def write_summary_json(result: SweepResult, path: Path, extra: dict[str, Any] | 
             "plant_model": sr.setting.sweep.sim.plant_model,
             "rows": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
                      for row in summarise(sr)],
+            "base_circling_became": transitions(sr),
             "window_std_mean_m": {group_label(g.preset, g.variant): _window_means(sr, g, "window_std_m")
                                   for g in sr.groups},
             "window_throttle_mean": {group_label(g.preset, g.variant): _window_means(sr, g, "window_throttle")

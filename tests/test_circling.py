@@ -22,13 +22,13 @@ def _paths(*pairs, noise_m=0.003, seed=0):
     return along, up
 
 
-def test_a_limit_cycle_circles_and_a_hover_a_drift_a_decay_and_a_line_do_not():
+def test_a_limit_cycle_circles_and_a_hover_a_drift_a_decay_and_one_axis_alone_do_not():
     along, up = _paths(
         (0.3 * np.cos(W * T), 0.12 * np.cos(W * T - 1.2)),                         # limit cycle
         (np.zeros_like(T), np.zeros_like(T)),                                      # converged hover
         (0.002 * (T - 60.0) ** 2, -0.001 * (T - 60.0) ** 2),                       # slow drift out
         (0.4 * np.exp(-(T - 60.0) / 8.0) * np.cos(W * T), 0.2 * np.exp(-(T - 60.0) / 8.0) * np.sin(W * T)),
-        (0.3 * np.cos(W * T), 0.15 * np.cos(W * T)),                               # in phase: a line, no area
+        (0.3 * np.cos(W * T), np.zeros_like(T)),                                   # along only: no overshoot up
         (0.1 * np.sign(np.cos(W * T)), 0.1 * np.sign(np.sin(W * T))),              # a relay's square cycle
         (0.02 * np.cos(W * T), 0.02 * np.sin(W * T)),                              # too small
     )
@@ -40,7 +40,19 @@ def test_a_limit_cycle_circles_and_a_hover_a_drift_a_decay_and_a_line_do_not():
     # the fundamental's ellipse: area pi a b |sin(phase difference)|
     assert osc.area_m2[0] == pytest.approx(math.pi * 0.3 * 0.12 * math.sin(1.2), rel=0.05)
     assert osc.sustain_ratio[3] < 0.3 and osc.power_share[2] < 0.5
-    assert osc.semi_minor_m[4] < 0.05 * osc.semi_major_m[4]
+    assert osc.amplitude_up_m[4] < 0.2 * osc.amplitude_along_m[4]
+    assert osc.shape[0] == "ellipse" and osc.shape[5] == "ellipse"
+
+
+def test_a_diagonal_back_and_forth_circles_as_a_diagonal_and_an_open_path_as_an_ellipse():
+    """The paper's second pattern (§II): forward and down, back and up, nearly in antiphase — a loop
+    too thin to enclose much area, but a sustained overshoot in both axes."""
+    along, up = _paths((0.3 * np.cos(W * T), -0.15 * np.cos(W * T - 0.02)),
+                       (0.3 * np.cos(W * T), -0.15 * np.cos(W * T - 0.5)))
+    osc = analyse(T, along, up, np.ones_like(along, dtype=bool))
+    assert osc.circling.tolist() == [True, True]
+    assert osc.shape.tolist() == ["diagonal", "ellipse"]
+    assert -35.0 < osc.tilt_deg[0] < -20.0          # upwind and down: the major axis falls towards upwind
 
 
 def test_orientation_and_sense_of_rotation():

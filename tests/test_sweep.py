@@ -44,6 +44,13 @@ def test_reduced_sweep_writes_every_run_and_the_plots(tmp_path, capsys):
         assert (r["converged_pct"] + r["diverged_pct"] + r["circling_pct"] + r["steady_throttle_pct"]
                 + r["unsettled_pct"]) == pytest.approx(100.0)
     assert {r["run_class"] for r in rows} <= set(CLASSES)
+    moves = summary["settings"][0]["base_circling_became"]      # paired: BASE's circling runs under the others
+    assert [t["to"] for t in moves] == ["SAOS (yz)", "SAOS (xy)"]
+    base_circling = sum(r["run_class"] == "circling" for r in rows[0:5])
+    for t, group in zip(moves, (rows[5:10], rows[10:15])):
+        assert t["circling_runs"] == base_circling and sum(t[c] for c in CLASSES) == base_circling
+        assert t["converged"] == sum(b["run_class"] == "circling" and o["run_class"] == "converged"
+                                     for b, o in zip(rows[0:5], group))
     assert all((r["run_class"] == "diverged") == (r["diverged"] == "1") for r in rows)
     assert "circling" in printed and "steady thr." in printed
     for name in ("std_over_time.png", "throttle_over_time.png", "trajectories.png", "circling.png"):
