@@ -58,6 +58,9 @@ class CirclingParams:
                                      "larger: both axes oscillate", min=0.0, max=1.0)
     min_axis_ratio: float = param(0.05, "an ellipse (the path encloses an area) when minor / major is at least "
                                   "this, a diagonal back-and-forth below it", min=0.0, max=1.0)
+    min_cycles_before_diverging: float = param(1.5, "a diverged run circled before it diverged when at least this "
+                                               "many periods fit in its path since the start (a growing circle "
+                                               "diverges by the STD test within 20-30 s)", min=1.0)
     min_sustain_ratio: float = param(0.6, "the second half's amplitude at least this share of the first "
                                      "half's (an oscillation decaying with a time constant under ~40 s is "
                                      "not sustained)", min=0.0)
@@ -135,10 +138,10 @@ def _ellipse(fit_along, fit_up) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
 
 
 def analyse(t: np.ndarray, along_m: np.ndarray, up_m: np.ndarray, valid: np.ndarray,
-            p: CirclingParams = CirclingParams()) -> Oscillation:
+            p: CirclingParams = CirclingParams(), min_cycles: float = 2.0) -> Oscillation:
     """The fundamental of each row's path; ``t`` (K,), the offsets and ``valid`` (N, K).
 
-    Rows with fewer than two periods of valid samples get NaN and are not circling.
+    Rows with fewer than ``min_cycles`` periods of valid samples get NaN and are not circling.
     """
     t = np.asarray(t, dtype=float)
     valid = np.asarray(valid, dtype=bool) & np.isfinite(along_m) & np.isfinite(up_m)
@@ -147,11 +150,11 @@ def analyse(t: np.ndarray, along_m: np.ndarray, up_m: np.ndarray, valid: np.ndar
     x = _detrend(t, along_m, valid)
     z = _detrend(t, up_m, valid)
     nan = np.full(n, np.nan)
-    if span <= 2.0 * p.min_period_s or k < 8:
+    if span <= min_cycles * p.min_period_s or k < 8:
         return Oscillation(nan, nan, nan, nan, nan, nan, np.zeros(n, bool), nan, nan, nan, np.zeros(n, bool),
                            np.zeros(n, bool))
     # periodogram on a 4x oversampled grid between two cycles per span and the shortest period
-    f_lo, f_hi = 2.0 / span, 1.0 / p.min_period_s
+    f_lo, f_hi = min_cycles / span, 1.0 / p.min_period_s
     freqs = np.arange(f_lo, f_hi + 1e-12, 0.25 / span)
     basis = np.exp(-2j * math.pi * freqs[None, :] * t[:, None])       # (K, F)
     power = np.abs(x @ basis) ** 2 + np.abs(z @ basis) ** 2
@@ -173,7 +176,7 @@ def analyse(t: np.ndarray, along_m: np.ndarray, up_m: np.ndarray, valid: np.ndar
         pa, pu = _fit(t, [x, z], f0, part)
         amp.append(_ellipse(pa, pu)[0])
     sustain = amp[1] / np.maximum(amp[0], 1e-12)
-    enough = valid.sum(axis=1) * (span / max(k - 1, 1)) >= 2.0 / f0 - 1e-9
+    enough = valid.sum(axis=1) * (span / max(k - 1, 1)) >= min_cycles / f0 - 1e-9
     amp_along = np.hypot(*fa)
     amp_up = np.hypot(*fu)
     both = np.minimum(amp_along, amp_up) >= p.min_participation * np.maximum(amp_along, amp_up)

@@ -94,7 +94,7 @@ CASES: list[Case] = [
          "no source (the facility drawing is not public): room for the jet core ahead of the ramp"),
 ]
 
-COLUMNS = ("case", "preset", "variant", "runs", "converged_pct", "diverged_pct", "circling_pct",
+COLUMNS = ("case", "preset", "variant", "runs", "converged_pct", "diverged_pct", "circling_pct", "circled_pct",
            "steady_throttle_pct", "unsettled_pct", "circled_before_diverging", "diverged_std", "diverged_stall",
            "diverged_left", "mean_throttle_pct", "circle_period_s", "circle_amplitude_along_cm",
            "circle_amplitude_up_cm", "circles_horizontal", "circles_vertical", "circles_ellipse", "circles_diagonal",
@@ -191,8 +191,8 @@ def factor_table(rows: list[dict[str, Any]]) -> list[str]:
         x = _num(v)
         return "-" if not math.isfinite(x) else f"{x:.{d}f}"
     lines = ["| case | configuration | conv. | circling | steady thr. | unsettled | div. (std/stall/left) | "
-             "circled, then div. | mean throttle | circles: period, along x up, h/v | spikes/min |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "circled, then div. | circled at all | mean throttle | circles: period, along x up, h/v | spikes/min |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         label = r["preset"] if r["variant"] == "-" else f"{r['preset']} ({r['variant']})"
         circles = (f"{f(r['circle_period_s'], 1)} s, {f(r['circle_amplitude_along_cm'])} x "
@@ -202,7 +202,7 @@ def factor_table(rows: list[dict[str, Any]]) -> list[str]:
         lines.append(f"| {r['case']} | {label} | {f(r['converged_pct'])} % | {f(r['circling_pct'])} % | "
                      f"{f(r['steady_throttle_pct'])} % | {f(r['unsettled_pct'])} % | {f(r['diverged_pct'])} % "
                      f"({r['diverged_std']}/{r['diverged_stall']}/{r['diverged_left']}) | "
-                     f"{r['circled_before_diverging']} | {f(r['mean_throttle_pct'], 1)} % | {circles} | {f(r['throttle_spikes_per_min'], 2)} |")
+                     f"{r['circled_before_diverging']} | {f(r['circled_pct'])} % | {f(r['mean_throttle_pct'], 1)} % | {circles} | {f(r['throttle_spikes_per_min'], 2)} |")
     return lines
 
 

@@ -136,14 +136,15 @@ class Metrics:
         self.ring_up[:, slot] = np.where(on, -dz, self.ring_up[:, slot])
         self.last_sample = np.where(on, i, self.last_sample)
 
-    def path(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def path(self, after_transient: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Relative time (K,), along and up offsets (N, K) over each row's last span, and which samples
-        are valid (taken after the transient)."""
+        are valid (taken after the transient, or since the start)."""
         k = self.ring_len
         idx = self.last_sample[:, None] - k + 1 + np.arange(k)[None, :]
         slot = np.remainder(idx, k)
         rows = np.arange(self.n)[:, None]
-        valid = (idx >= self.first_sample) & (self.last_sample[:, None] >= 0)
+        first = self.first_sample if after_transient else 0
+        valid = (idx >= first) & (self.last_sample[:, None] >= 0)
         return (np.arange(k) * self.sample_dt, self.ring_along[rows, slot], self.ring_up[rows, slot], valid)
 
     def finish(self, t: float) -> dict:
@@ -166,6 +167,8 @@ class Metrics:
                      & (self.window_throttle[:, last] < self.p.converge_throttle)) if self.windows else ~diverged & False
         s = np.maximum(self.samples, 1)
         osc = analyse(*self.path(), self.p.circling)
+        cp = self.p.circling
+        before = analyse(*self.path(after_transient=False), cp, min_cycles=cp.min_cycles_before_diverging)
         last_std = self.window_std[:, last] if self.windows else np.full(self.n, np.nan)
         run_class = classify(converged, diverged, last_std, osc, self.p.converge_std_m)
         flown_s = np.where(diverged, np.nan_to_num(self.diverged_at, nan=t), t) - self.p.drop_s
@@ -180,7 +183,7 @@ class Metrics:
             "reduced_share": self.reduced / s,
             "offset_along_m": along, "offset_across_m": across, "offset_up_m": -d[2],
             "window_std_m": self.window_std, "window_throttle": self.window_throttle,
-            "run_class": run_class, "circled_before": diverged & osc.circling,
+            "run_class": run_class, "circled_before": diverged & before.circling,
             "circle_period_s": osc.period_s, "circle_amplitude_along_m": osc.amplitude_along_m,
             "circle_amplitude_up_m": osc.amplitude_up_m, "circle_tilt_deg": osc.tilt_deg,
             "circle_orientation": osc.orientation, "circle_shape": osc.shape, "circle_counterclockwise": osc.counterclockwise & osc.circling,

@@ -46,6 +46,7 @@ def circling_row(m: dict[str, Any], sl: slice) -> dict[str, Any]:
         "steady_throttle_pct": 100.0 * (cls == "steady_throttle").sum() / n,
         "unsettled_pct": 100.0 * (cls == "unsettled").sum() / n,
         "circled_before_diverging": int(m["circled_before"][sl].sum()),
+        "circled_pct": 100.0 * (circ.sum() + m["circled_before"][sl].sum()) / n,
         "circle_period_s": _nanmedian(m["circle_period_s"][sl][circ]),
         "circle_amplitude_along_cm": 100.0 * _nanmedian(m["circle_amplitude_along_m"][sl][circ]),
         "circle_amplitude_up_cm": 100.0 * _nanmedian(m["circle_amplitude_up_m"][sl][circ]),

@@ -110,8 +110,12 @@ def test_the_online_metrics_classify_a_circling_run_and_count_its_throttle_spike
     hover = lambda t: (0.0, 0.0)
     spiky = lambda t: 0.06 if math.cos(W * t) < -0.9 else 0.0       # one spike per period, at the rear
     steady = lambda t: 0.05
-    out = _fly_metrics([circle, hover, hover, circle], [spiky, steady, lambda t: 0.0, spiky], freeze=(3, 70.0))
-    assert out["run_class"].tolist() == ["circling", "steady_throttle", "converged", "diverged"]
+    growing = lambda t: (0.15 * math.exp(t / 10.0) * math.cos(W * t), 0.06 * math.exp(t / 10.0) * math.sin(W * t))
+    out = _fly_metrics([circle, hover, hover, circle, growing], [spiky, steady, lambda t: 0.0, spiky, spiky],
+                       freeze=(3, 70.0))
+    assert out["run_class"].tolist() == ["circling", "steady_throttle", "converged", "diverged", "diverged"]
+    # a circle that grows until the STD test ends it, within two of its periods after the transient
+    assert out["reason"][4] == "std" and out["diverged_at_s"][4] <= 30.0 and bool(out["circled_before"][4])
     assert out["circle_period_s"][0] == pytest.approx(8.3, rel=0.05)
     assert out["circle_amplitude_along_m"][0] == pytest.approx(0.3, rel=0.05)
     assert out["throttle_spikes_per_min"][0] == pytest.approx(60.0 / 8.3, rel=0.15)
