@@ -146,8 +146,6 @@ def print_scenarios(out: Console) -> int:
     for name in scenario_names():
         sc = load_scenario(name)
         out.print(f"[bold]{name}[/bold]: {sc.description}")
-        for key, value in sc.sweep.items():
-            out.print(f"    sweep.{key} = {value}")
         for c in sc.changes:
             out.print(f"    {c.key} = {c.value}  ({c.source})")
     return 0

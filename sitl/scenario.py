@@ -4,12 +4,10 @@ each with the physical source of its value, flown by ``saos sweep --scenario NAM
 A scenario file::
 
     description: one paragraph: what the scenario is for
-    sweep:                          # sweep settings (``saos sitl params``), beneath --set
-      region_excess_mps: 0.1
-    changes:                        # wind.* / plant.* / aircraft.* keys, beneath --vary
-      - key: wind.ojf_ramp.speed_mps
+    changes:                        # sweep.* settings (beneath --set) and wind.* / plant.* / aircraft.*
+      - key: wind.ojf_ramp.speed_mps   # keys (beneath --vary), each with the source of its value
         value: 9.2
-        source: paper §VI-A, Fig. 9 caption (measured tunnel speed)
+        source: paper §VI-A, the Eclipson's flight figure (measured tunnel speed)
 
 Every change must name its source: a simulator setting needs a physical reason, never "it makes
 the effect appear". ``default`` is the bundled files as they are.
@@ -17,7 +15,7 @@ the effect appear". ``default`` is the bundled files as they are.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,8 +23,8 @@ from saos_companion.config import CONFIG_DIR, read_yaml, resolve_config_path
 from saos_companion.params import ConfigError
 
 KIND = "scenarios"
-SCOPES = ("wind", "plant", "aircraft")
-TOP_KEYS = ("description", "sweep", "changes")
+SCOPES = ("sweep", "wind", "plant", "aircraft")
+TOP_KEYS = ("description", "changes")
 CHANGE_KEYS = ("key", "value", "source")
 
 
@@ -41,13 +39,17 @@ class Change:
 class Scenario:
     name: str
     description: str
-    sweep: dict[str, Any] = field(default_factory=dict)
     changes: tuple[Change, ...] = ()
 
     @property
+    def sweep(self) -> dict[str, Any]:
+        """The sweep settings it changes (``region_excess_mps``), as ``load_sweep_params`` takes them."""
+        return {c.key.split(".", 1)[1]: c.value for c in self.changes if c.key.startswith("sweep.")}
+
+    @property
     def fixed(self) -> dict[str, Any]:
-        """The changes as the dotted overrides ``sweep.resolve_settings`` takes."""
-        return {c.key: c.value for c in self.changes}
+        """The wind, plant and aircraft changes as the dotted overrides ``sweep.resolve_settings`` takes."""
+        return {c.key: c.value for c in self.changes if not c.key.startswith("sweep.")}
 
 
 def scenario_names() -> list[str]:
@@ -71,10 +73,6 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     description = data.get("description", "")
     if not isinstance(description, str):
         errors.append(f"{where}: description: expected text, got {type(description).__name__}")
-    sweep = data.get("sweep") or {}
-    if not isinstance(sweep, dict):
-        errors.append(f"{where}: sweep: expected a mapping of sweep settings, got {type(sweep).__name__}")
-        sweep = {}
     raw_changes = data.get("changes") or []
     if not isinstance(raw_changes, list):
         errors.append(f"{where}: changes: expected a list of key/value/source entries, got "
@@ -105,27 +103,27 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     errors += [f"{where}: changes: {k}: given twice" for k in sorted(set(keys)) if keys.count(k) > 1]
     if errors:
         raise ConfigError(errors)
-    scenario = Scenario(path.stem, " ".join(description.split()), dict(sweep), tuple(changes))
+    scenario = Scenario(path.stem, " ".join(description.split()), tuple(changes))
     _validate(scenario, where)
     return scenario
 
 
 def _validate(scenario: Scenario, where: str) -> None:
-    """Load what the scenario would fly, so a bad key or value is reported against the scenario file:
-    ``sweep.<key>`` for a sweep setting, ``changes.<i>`` for a change (with the key in its own file)."""
+    """Load what the scenario would fly, so a bad key or value is reported against the scenario file as
+    ``changes.<i>``, with the key as the sweep settings or its own file names it."""
     from .sweep import load_sweep_params, resolve_settings
-    try:
-        base = load_sweep_params(scenario.sweep)
-    except ConfigError as exc:
-        raise ConfigError([f"{where}: " + m.replace("sweep: ", "sweep.", 1) for m in exc.messages]) from None
     errors = []
     for i, change in enumerate(scenario.changes):
         try:
-            resolve_settings(base, [], scenario.sweep, fixed={change.key: change.value})
+            if change.key.startswith("sweep."):
+                load_sweep_params({change.key.split(".", 1)[1]: change.value})
+                continue
+            resolve_settings(load_sweep_params({}), [], {}, fixed={change.key: change.value})
         except ConfigError as exc:
             scope = change.key.split(".", 1)[0]
             for message in exc.messages:
-                inner = message.split(": ", 1)[1] if ".yaml: " in message else message
+                inner = message.split(": ", 1)[1] if (".yaml: " in message or message.startswith("sweep: ")) \
+                    else message
                 errors.append(f"{where}: changes.{i}: {scope}.{inner}")
     if errors:
         raise ConfigError(errors)

@@ -13,7 +13,7 @@ from sitl import gain_study as gs
 from sitl.scenario import load_scenario, scenario_names
 from sitl.sweep import load_sweep_params, resolve_settings, run_sweep
 
-TINY = {"references": 3, "duration_s": 21.0, "presets": "BASE"}
+TINY = {"references": 3, "duration_s": 12.0, "presets": "BASE", "protocol.drop_s": 2.0, "protocol.window_s": 5.0}
 
 
 def test_bundled_scenarios_load_and_every_change_names_its_source(capsys):

@@ -5,5 +5,4 @@ description: >
   The bundled configuration: the analytic OJF ramp field at 10.5 m/s, the point-mass plant with
   its own polar, propeller drag, sensor noise and latency, and the original OJF gains shared by
   every preset; references where the zero-throttle excess updraft is within +-0.5 m/s.
-sweep: {}
 changes: []

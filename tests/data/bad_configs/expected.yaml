@@ -209,15 +209,14 @@ wind:
 scenarios:
   not_yaml_unclosed_bracket.yaml: {says: "not valid YAML (line 2, column 6)"}
   top_level_list.yaml: {key: "<top>", says: "expected a mapping, got list"}
-  typo_top_level_key.yaml: {key: change, says: "unknown key; expected one of description, sweep, changes"}
-  sweep_not_a_mapping.yaml: {key: sweep, says: "expected a mapping of sweep settings, got int"}
-  sweep_unknown_setting.yaml: {key: sweep.referencez, says: "unknown key (did you mean references?)"}
-  sweep_value_out_of_range.yaml: {key: sweep.references, says: "0 is out of range"}
+  typo_top_level_key.yaml: {key: change, says: "unknown key; expected one of description, changes"}
+  sweep_unknown_setting.yaml: {key: changes.0, says: "sweep.referencez: unknown key (did you mean references?)"}
+  sweep_value_out_of_range.yaml: {key: changes.0, says: "sweep.references: 0 is out of range"}
   changes_not_a_list.yaml: {key: changes, says: "expected a list of key/value/source entries"}
   change_without_source.yaml: {key: changes.0.source, says: "missing (every change names its key, value and source)"}
   change_with_empty_source.yaml: {key: changes.0.source, says: "expected the physical source of the value"}
   change_typo_key.yaml: {key: changes.0.sorce, says: "unknown key"}
-  change_key_not_a_file.yaml: {key: changes.0.key, says: "expected a key starting with wind., plant., aircraft."}
+  change_key_not_a_file.yaml: {key: changes.0.key, says: "expected a key starting with sweep., wind., plant., aircraft."}
   change_unknown_key.yaml: {key: changes.0, says: "plant.propulsion.thrust_maximum_n: unknown key"}
   change_value_out_of_range.yaml: {key: changes.0, says: "wind.ojf_ramp.speed_mps: -3 is out of range"}
   change_given_twice.yaml: {key: changes, says: "wind.ojf_ramp.speed_mps: given twice"}

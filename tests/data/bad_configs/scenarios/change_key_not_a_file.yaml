@@ -1,5 +1,5 @@
 description: x
 changes:
-  - key: sweep.references
+  - key: controller.rate_hz
     value: 9
     source: a paper

@@ -1,3 +1,5 @@
 description: x
-sweep:
-  referencez: 10
+changes:
+  - key: sweep.referencez
+    value: 10
+    source: the paper

@@ -1,3 +1,5 @@
 description: x
-sweep:
-  references: 0
+changes:
+  - key: sweep.references
+    value: 0
+    source: the paper

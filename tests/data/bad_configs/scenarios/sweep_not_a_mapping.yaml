@@ -1,2 +1,0 @@
-description: x
-sweep: 12
