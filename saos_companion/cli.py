@@ -141,7 +141,7 @@ def _add_flight_setup_args(p: argparse.ArgumentParser, plant_models: Sequence[st
                    help="simulated aircraft: point_mass (default) or sixdof (rigid body + emulated autopilot)")
 
 
-SIMULATOR_COMMANDS = ("sitl", "sweep", "demo")
+SIMULATOR_COMMANDS = ("sitl", "sweep", "study", "demo")
 
 
 def _command(argv: Sequence[str]) -> str | None:

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from saos_companion.config import CONFIG_DIR, read_yaml, resolve_config_path
+from saos_companion import bundled
+from saos_companion.config import read_yaml, resolve_config_path
 from saos_companion.params import ConfigError
 
 KIND = "scenarios"
@@ -54,7 +55,7 @@ class Scenario:
 
 def scenario_names() -> list[str]:
     """The bundled scenarios, ``default`` first."""
-    names = sorted(p.stem for p in (CONFIG_DIR / KIND).glob("*.yaml"))
+    names = bundled.names(KIND)
     return sorted(names, key=lambda n: (n != "default", n))
 
 
