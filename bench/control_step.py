@@ -3,7 +3,7 @@
 Prints median and p99 of the step for BASE and SAOS at N = 1 and N = 1800, next to the baseline:
 scipy.optimize.lsq_linear (method bvls) solving the same full allocation problems the step solved
 (the allocation alone, so the ratio understates the whole step's advantage).
-Targets (issue 2): N = 1 median <= 100 us and p99 <= 250 us; N = 1800 median <= 3 ms.
+Targets: N = 1 median <= 100 us and p99 <= 250 us; N = 1800 median <= 3 ms.
 
     python bench/control_step.py [--steps 3000] [--batch-steps 200]
 """

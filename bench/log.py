@@ -5,7 +5,7 @@
    same run: the same payloads encoded and written with ``mcap`` directly on one thread.
 2. The companion flying `saos sitl` (own process) at 500 Hz for a few seconds without and with
    logging: period error p50/p99/max and the tick's own duration.
-Targets (issue 6): >= 50 k msg/s; loop overhead <= 10 %.
+Targets: >= 50 k msg/s; loop overhead <= 10 %.
 
     python bench/log.py [--messages 200000] [--seconds 8]
 """

@@ -6,7 +6,7 @@ The simulated autopilot runs in its own process (as on a real link); the compani
   loop;
 - the age of the IMU sample at the moment the setpoint is sent, with the deadline schedule and with
   the telemetry-triggered loop (`loop.trigger: telemetry`).
-Targets (issue 5): p99 period error <= 0.5 ms at 500 Hz; latency p99 <= 1 ms.
+Targets: p99 period error <= 0.5 ms at 500 Hz; latency p99 <= 1 ms.
 
     python bench/loop.py [--seconds 8]
 """

@@ -12,7 +12,7 @@ from sitl.metrics import Metrics, ProtocolParams
 
 RATE_HZ = 10.0
 T = np.arange(60.0, 100.0, 1.0 / RATE_HZ)        # the last 40 s of a 100 s run
-W = 2.0 * math.pi / 8.3                           # an 8.3 s period (the prototype saw ~11 s, our BASE 11-15 s)
+W = 2.0 * math.pi / 8.3                           # an 8.3 s period (BASE circles at 11-15 s in the sweep)
 
 
 def _paths(*pairs, noise_m=0.003, seed=0):

@@ -1,11 +1,13 @@
 # Eclipson Model C — the wind-tunnel (TU Delft OJF, May/June 2024) setting of the original
-# implementation (shared reference: anchor_paparazzi.md §7.1-7.2, airframe eclipson_indoor_OJF_MAY24).
+# implementation (tudelft/paparazzi, branch never_landing_drone: airframe
+# conf/airframes/TUDELFT/eclipson_indoor_OJF_MAY24.xml, read by
+# sw/airborne/firmwares/rotorcraft/guidance/guidance_indi_hybrid_fixedwing_soaring.c).
 # Units are in the key names; angles may be given as *_deg or *_rad. `saos config params` lists
 # every key with its meaning and range.
 
 airframe:
   name: eclipson_c
-  mass_kg: 0.716                  # flying mass with vane, pitot and markers (sitl.md §2)
+  mass_kg: 0.716                  # flying mass: the paper §V-B, total weight 716 g
   wing_area_m2: 0.18              # Q = 0.5 rho S = 0.1103 kg/m, as in the original
   air_density_kgpm3: 1.225
   thrust_max_specific_mps2: 24.0  # G1_THRUST 2.5e-3 m/s^2 per motor unit x 9600 units

@@ -1,10 +1,11 @@
 # Seal G1500 — the "SEAL working setting OJF final" of the original implementation
-# (shared reference: anchor_paparazzi.md §7.1 and §7.3, airframe indoor_without_90_sh_seal_soaring_pixhawk4_Feb24).
+# (tudelft/paparazzi, branch never_landing_drone: airframe
+# conf/airframes/TUDELFT/indoor_without_90_sh_seal_soaring_pixhawk4_Feb24.xml).
 # Units are in the key names; angles may be given as *_deg or *_rad.
 
 airframe:
   name: seal_g1500
-  mass_kg: 1.21                   # the paper §V: total weight 1210 g (the original code does not state it)
+  mass_kg: 1.21                   # the paper §V-B: total weight 1210 g (the original code does not state it)
   wing_area_m2: 0.2568            # from Q = 0.5 rho S = 0.1573 kg/m
   air_density_kgpm3: 1.225
   thrust_max_specific_mps2: 38.4  # G1_THRUST 4.0e-3 m/s^2 per motor unit x 9600 units

@@ -1,6 +1,9 @@
 # Eclipson Model C as the simulator flies it — the "truth", deliberately not the controller's model
-# (configs/aircraft/eclipson_c.yaml). Sources: shared reference sitl.md §2 and the original
-# implementation's airframe files (anchor_paparazzi.md §7). `saos sitl params` lists every key.
+# (configs/aircraft/eclipson_c.yaml). Sources: the paper §V-B (span, wing area, weight); the original
+# implementation (tudelft/paparazzi, branch never_landing_drone): its airframe file
+# conf/airframes/TUDELFT/eclipson_indoor_OJF_MAY24.xml (reference model, actuator and thrust settings) and
+# its JSBSim model conf/simulator/jsbsim/aircraft/no_90_offset_eclipson_rotorcraft.xml (inertia); the
+# 6-DOF derivatives: docs/sixdof_derivatives.md. `saos sitl params` lists every key.
 name: eclipson_c
 
 geometry:
@@ -8,7 +11,7 @@ geometry:
   wing_area_m2: 0.18
   span_m: 1.10
   chord_m: 0.164
-  inertia_kgm2: [0.0130, 0.0115, 0.0233]   # MAVLab's JSBSim model (6-DOF plant)
+  inertia_kgm2: [0.0130, 0.0115, 0.0233]   # the original's JSBSim model (6-DOF plant)
 
 aero:
   polar: naca1410                # NeuralFoil section data, Re 150k (10.5 m/s x 0.164 m is Re 1.2e5)

@@ -1,10 +1,12 @@
 # Seal G1500 as the simulator flies it — the "truth", deliberately not the controller's model
-# (configs/aircraft/seal_g1500.yaml). Sources: shared reference sitl.md §2 and the original
-# implementation's airframe files (anchor_paparazzi.md §7). `saos sitl params` lists every key.
+# (configs/aircraft/seal_g1500.yaml). Sources: the paper §V-B (span, wing area, weight); the original
+# implementation (tudelft/paparazzi, branch never_landing_drone): its airframe file
+# conf/airframes/TUDELFT/indoor_without_90_sh_seal_soaring_pixhawk4_Feb24.xml; the 6-DOF derivatives and
+# the estimates: docs/sixdof_derivatives.md. `saos sitl params` lists every key.
 name: seal_g1500
 
 geometry:
-  mass_kg: 1.21                  # the paper §V: total weight 1210 g (the original code does not state it)
+  mass_kg: 1.21                  # the paper §V-B: total weight 1210 g (the original code does not state it)
   wing_area_m2: 0.2568
   span_m: 1.50
   chord_m: 0.171

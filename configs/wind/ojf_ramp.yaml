@@ -1,5 +1,5 @@
-# The TU Delft Open Jet Facility with the paper's 32-degree ramp (paper §V-A; shared reference
-# sitl.md §1). NED origin on the floor; the jet comes from the north, so the aircraft faces north.
+# The TU Delft Open Jet Facility with the paper's 32-degree ramp (paper §V-A; the model:
+# docs/sitl.md). NED origin on the floor; the jet comes from the north, so the aircraft faces north.
 # Every key with its meaning and range: `saos sitl params`.
 type: ojf_ramp
 

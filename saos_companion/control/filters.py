@@ -1,4 +1,4 @@
-"""2nd-order Butterworth low-pass, the same for every signal INDI compares (DESIGN.md §4 step 2).
+"""2nd-order Butterworth low-pass, the same for every signal INDI compares (docs/controller.md, "One step").
 
 INDI subtracts the filtered measured acceleration from the setpoint and adds the increment to the
 filtered attitude and thrust: all of them must see the same delay, so they all pass through one

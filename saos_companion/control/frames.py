@@ -1,4 +1,4 @@
-"""Attitude conventions and conversions (DESIGN.md §3).
+"""Attitude conventions and conversions (docs/controller.md, "Conventions").
 
 * Frames: local NED for positions, velocities and accelerations; body FRD.
 * Quaternions are (w, x, y, z) and give the body orientation in NED, as MAVLink's

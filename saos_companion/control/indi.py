@@ -1,4 +1,4 @@
-"""The SAOS INDI outer loop (paper §III, DESIGN.md §4): one class for one aircraft or a batch.
+"""The SAOS INDI outer loop (paper §III; docs/controller.md): one class for one aircraft or a batch.
 
 Per step, at the configured rate:
 1. position error -> speed setpoint -> acceleration setpoint, per NED axis, with bounds;

@@ -1,4 +1,6 @@
-"""Soaring position search (after AOSoar, shared reference anchor_paparazzi.md §5), our own version.
+"""Soaring position search (after AOSoar: ``run_soaring_search`` and ``move_wp`` in the original implementation,
+tudelft/paparazzi branch never_landing_drone, sw/airborne/firmwares/rotorcraft/guidance/
+guidance_indi_hybrid_fixedwing_soaring.c), our own version (docs/controller.md).
 
 The search moves the reference, not the aircraft: where the aircraft can hover with zero throttle
 and without moving is unknown beforehand and moves with the wind. At ``rate_hz`` it averages a

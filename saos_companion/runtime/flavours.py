@@ -1,7 +1,12 @@
 """What differs between a PX4 and an ArduPlane autopilot, as far as the companion can tell.
 
 Mode numbers, the mode that accepts SET_ATTITUDE_TARGET, what happens when setpoints stop, and
-which messages carry AoA and the pose (shared reference mavlink.md §1-3). The companion decodes the
+which messages carry AoA and the pose: PX4's custom modes (``src/modules/commander/px4_custom_mode.h``:
+main mode << 16 | sub mode << 24), OFFBOARD and its loss timeout ``COM_OF_LOSS_T`` (PX4 parameter
+reference, default 1 s); ArduPlane's mode numbers (``ArduPlane/mode.h``), GUIDED as the only mode that
+flies SET_ATTITUDE_TARGET and its hard-coded 3 s per-axis timeout (``ArduPlane/GCS_Mavlink.cpp``,
+``mode_guided.cpp``), AOA_SSA from ArduPilot. The numbers are checked against pymavlink's own tables
+(tests/test_ground_stations.py). The companion decodes the
 autopilot's HEARTBEAT with these tables and the simulated autopilot (``sitl.autopilot``) behaves by
 them, so both ends agree by construction.
 """

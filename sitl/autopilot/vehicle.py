@@ -5,7 +5,8 @@ the accepting mode (PX4 OFFBOARD, ArduPlane GUIDED) and while setpoints keep com
 mode otherwise. The hold is a stand-in for PX4 Hold / ArduPlane loiter + TECS, which would circle a
 waypoint — impossible in a tunnel — so it holds the position where it took over with the BASE INDI
 controller, at the autopilot's own rate. When setpoints stop, PX4 leaves OFFBOARD for its fallback
-mode after its timeout; ArduPlane stays in GUIDED and its axes revert after 3 s (mavlink.md §1).
+mode after its timeout; ArduPlane stays in GUIDED and its axes revert after 3 s
+(``ArduPlane/mode_guided.cpp``; ``runtime/flavours.py``).
 """
 
 from __future__ import annotations

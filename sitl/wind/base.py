@@ -1,4 +1,4 @@
-"""The wind-field interface every field implements (DESIGN.md §6).
+"""The wind-field interface every field implements (docs/sitl.md, "Wind fields").
 
 Positions and velocities are local NED (x north, y east, z down) in metres and m/s. A field is
 evaluated on batches: ``components(t, x, y, z)`` takes (N,) arrays and returns the three NED wind

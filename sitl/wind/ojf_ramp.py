@@ -1,6 +1,6 @@
 """Analytic wind of an open-jet tunnel blowing up a ramp (the TU Delft OJF set-up of the paper).
 
-Closed form and vectorised (shared reference sitl.md §1). In tunnel coordinates — s downstream
+Closed form and vectorised (the facility: paper §V-A; the model: docs/sitl.md). In tunnel coordinates — s downstream
 from the outlet plane, l across the jet, h up from the floor — the field is:
 
 1. ramp flow, linearised thin-obstacle potential flow with a terrain-following height
@@ -18,7 +18,7 @@ from the outlet plane, l across the jet, h up from the floor — the field is:
 
 Placement: the outlet's bottom-centre point sits at ``outlet_center_ned_m`` and the jet comes
 from ``axis_heading_deg`` (0: from the north, the aircraft faces north). Rotating the axis away
-from north is one of the realism knobs (reference/prototype_findings.md).
+from north is one of the realism knobs (docs/fidelity.md, "Realism knobs").
 """
 
 from __future__ import annotations
