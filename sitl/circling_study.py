@@ -48,6 +48,7 @@ class Case:
     changes: dict[str, Any]
     source: str
     sweep: dict[str, Any] = field(default_factory=dict)
+    scenario: str = ""            # a bundled scenario whose changes this case flies (beneath its own)
 
 
 CASES: list[Case] = [
@@ -92,6 +93,13 @@ CASES: list[Case] = [
          {"sim.plant_model": "sixdof"}),
     Case("ramp foot 2.0 m from the outlet", {"wind.ojf_ramp.ramp_foot_m": 2.0},
          "no source (the facility drawing is not public): room for the jet core ahead of the ramp"),
+    Case("controller polar fitted to the plant", {"aircraft.aero.aoa_scale": 1.39, "aircraft.aero.cl_scale": 0.9,
+                                                  "aircraft.aero.cl_offset": 0.0},
+         "paper §III-C: the spline fitted to the aircraft flown (BASE does not use it; the AoA presets do)"),
+    Case("starts at the reference", {}, "paper §VI-A: the MAV was positioned at the reference before the "
+         "controllers were compared", {"initial": "trim"}),
+    Case("the circling scenario", {}, "configs/scenarios/circling.yaml: the measured speed, references in the "
+         "feasible band, starts at the reference, the propeller's thrust, the fitted polar", scenario="circling"),
 ]
 
 COLUMNS = ("case", "preset", "variant", "runs", "converged_pct", "diverged_pct", "circling_pct", "circled_pct",
@@ -123,8 +131,14 @@ def run_case(case: Case, sweep_values: dict[str, Any],
     """Every chosen preset for one case; one dict per row of the table."""
     from .report import summarise
     from .sweep import load_sweep_params, resolve_settings, run_sweep
+    fixed = dict(case.changes)
     values = {**sweep_values, **case.sweep}
-    settings = resolve_settings(load_sweep_params(values), [], values, fixed=case.changes)
+    if case.scenario:
+        from .scenario import load_scenario
+        sc = load_scenario(case.scenario)
+        fixed = {**sc.fixed, **fixed}
+        values = {**sweep_values, **sc.sweep, **case.sweep}
+    settings = resolve_settings(load_sweep_params(values), [], values, fixed=fixed)
     result = run_sweep(settings, (lambda i, t: progress(t)) if progress else None)
     rows = []
     for sr in result.settings:

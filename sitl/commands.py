@@ -373,7 +373,7 @@ def run_circling_study(args: argparse.Namespace, out: Console) -> int:
         for k, i in enumerate(picked):
             case = cs.CASES[i]
             cs_fixed = {**scenario.fixed, **case.changes}
-            case = cs.Case(case.name, cs_fixed, case.source, case.sweep)
+            case = cs.Case(case.name, cs_fixed, case.source, case.sweep, case.scenario)
             bar.update(task, description=f"case {k + 1}/{len(picked)}: {case.name}")
             rows += cs.run_case(case, values, lambda t, k=k: bar.update(task, completed=k * duration + t))
             cs.write_rows(rows, out_dir / "rows.csv")       # after every case: an interrupted study keeps its rows
