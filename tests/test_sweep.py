@@ -209,7 +209,8 @@ def test_a_gridded_copy_of_the_tunnel_flies_like_the_analytic_one(tmp_path):
     axes = tuple(np.round(np.arange(lo, hi + h / 2, h), 9) for lo, hi in ((-1.0, 3.0), (-0.8, 0.8), (-4.5, 0.0)))
     write_npz(tabulate(analytic, axes), tmp_path / "ojf.npz")
     (tmp_path / "grid.yaml").write_text("type: grid\ngrid:\n  path: ojf.npz\n")
-    values = {"references": 24, "duration_s": 20.0, "presets": "BASE,SAOS"}
+    values = {"references": 24, "duration_s": 12.0, "presets": "BASE,SAOS", "protocol.drop_s": 4.0,
+              "protocol.window_s": 8.0}
     settings = {}
     for name, wind in (("analytic", "ojf_ramp"), ("grid", str(tmp_path / "grid.yaml"))):
         s = resolve_settings(load_sweep_params({**values, "wind": wind}), [], {**values, "wind": wind})[0]
