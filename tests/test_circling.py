@@ -124,3 +124,30 @@ def test_the_online_metrics_classify_a_circling_run_and_count_its_throttle_spike
     assert out["throttle_integral_s"][1] == pytest.approx(0.05 * 90.0, rel=0.01)
     # the frozen row kept the path it flew before it diverged, and it was circling there
     assert bool(out["circled_before"][3]) and not out["circled_before"][0]
+
+
+def test_base_circles_at_the_period_of_the_fields_along_wind_spring():
+    """Closed loop on the circling scenario: where BASE circles, its period is the one the field's
+    along-wind stiffness at zero throttle predicts, k = (g/|W|)(-de/dx) — the excess updraft e pushes
+    the aircraft upwind while pitch holds the height — not a property of the controller alone."""
+    from sitl.plant.trim import excess_updraft
+    from sitl.scenario import load_scenario
+    from sitl.sweep import load_sweep_params, resolve_settings, run_sweep
+    from sitl.wind import steady_wind
+    sc = load_scenario("circling")
+    values = {**sc.sweep, "references": 24, "duration_s": 90.0, "presets": "BASE"}
+    result = run_sweep(resolve_settings(load_sweep_params(values), [], values, fixed=sc.fixed)).settings[0]
+    circling = result.metrics["run_class"] == "circling"
+    assert circling.sum() >= 2
+    s = result.setting
+    field = steady_wind(s.wind_cfg)
+    x, y, z = result.refs[:, circling]
+    d = 0.1
+    slope = (excess_updraft(s.plant, s.aero, field.components(0.0, x + d, y, z))
+             - excess_updraft(s.plant, s.aero, field.components(0.0, x - d, y, z))) / (2 * d)
+    wn, we, wd = field.components(0.0, x, y, z)
+    stiffness = 9.80665 / np.sqrt(wn * wn + we * we + wd * wd) * -slope
+    assert (stiffness > 0).all()
+    predicted = 2.0 * math.pi / np.sqrt(stiffness)
+    measured = result.metrics["circle_period_s"][circling]
+    assert np.all((measured > 0.7 * predicted) & (measured < 1.5 * predicted)), (measured, predicted)
