@@ -167,14 +167,7 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
     scenario, values = scenario_values(args)
     base = load_sweep_params(values)
     settings = resolve_settings(base, parse_vary(args.vary), values, fixed=scenario.fixed)
-    out_dir = Path(args.out) if args.out else Path(datetime.datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
-    try:   # find out before a long sweep, not after it
-        out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError([f"--out {out_dir}: cannot write there: {exc.strerror or exc}"]) from None
+    out_dir = _writable_out_dir(args, "sweep")
     runs = len(settings)
     out.print(f"scenario {scenario.name}: {runs} setting(s) x {base.references} references x {base.duration_s:g} s; "
               f"writing to {out_dir}")
@@ -323,7 +316,8 @@ def run_sitl(args, out: Console) -> int:
     return 0
 
 
-def _study_out_dir(args: argparse.Namespace, prefix: str) -> Path:
+def _writable_out_dir(args: argparse.Namespace, prefix: str) -> Path:
+    """``--out`` or ``<prefix>-<date>-<time>``, created and checked before a long run, not after it."""
     out_dir = Path(args.out) if args.out else Path(datetime.datetime.now().strftime(f"{prefix}-%Y%m%d-%H%M%S"))
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -364,7 +358,7 @@ def run_circling_study(args: argparse.Namespace, out: Console) -> int:
         return 0
     scenario, values = _study_values(args, "BASE")
     picked = cs.parse_cases(args.cases)
-    out_dir = _study_out_dir(args, "circling-study")
+    out_dir = _writable_out_dir(args, "circling-study")
     rows: list[dict[str, Any]] = []
     duration = float(values.get("duration_s", 100.0))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f}"),
@@ -391,7 +385,7 @@ def run_gain_study(args: argparse.Namespace, out: Console) -> int:
     z_gains = gs.parse_gains(args.z_gains, "--z-gains")
     scenario, values = _study_values(args, "BASE,SAOS")
     setting = resolve_settings(load_sweep_params(values), [], values, fixed=scenario.fixed)[0]
-    out_dir = _study_out_dir(args, "gains")
+    out_dir = _writable_out_dir(args, "gains")
     configs = len(gs.plan(setting.sweep.preset_list(), setting.sweep.variants(setting.aircraft), (0,), (0,), 1, 0))
     out.print(f"scenario {scenario.name}: {len(x_gains)} x {len(z_gains)} gains x {configs} configuration(s) x "
               f"{setting.sweep.references} references x {setting.sweep.duration_s:g} s, one batch of "
