@@ -98,26 +98,35 @@ def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: flo
     return FeasibilityMap(a, h, excess, band_mps, x, y, z, elevator)
 
 
-def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), references=()) -> None:
-    """PNG of the map; ``trajectories`` are (label, along_m array, height_m array) drawn on top."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap, BoundaryNorm
+def draw_excess(ax, m: FeasibilityMap):
+    """The map's colours and its zero contour on a matplotlib axis; returns the mesh (for a colour bar)."""
+    import numpy as np
+    from matplotlib.colors import BoundaryNorm, ListedColormap
 
     band = m.band_mps
     levels = [-1.5, -1.0, -0.5, -0.25, -band, band, 0.25, 0.5, 1.0, 1.5]
     colors = ["#08306b", "#2171b5", "#6baed6", "#c6dbef", "#ffffff", "#fcbba1", "#fb6a4a", "#cb181d", "#67000d"]
     cmap = ListedColormap(colors).with_extremes(bad="#bdbdbd", under=colors[0], over=colors[-1])
     norm = BoundaryNorm(levels, cmap.N)
-    fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
     mesh = ax.pcolormesh(m.along_m, m.height_m, np.ma.masked_invalid(m.excess_mps), cmap=cmap, norm=norm,
                          shading="nearest")
-    cb = fig.colorbar(mesh, ax=ax, extend="both")
-    cb.set_label("excess updraft at zero throttle [m/s]")
     if np.isfinite(m.excess_mps).any():
         ax.contour(m.along_m, m.height_m, np.nan_to_num(m.excess_mps, nan=-9), levels=[0.0], colors="k",
                    linewidths=0.7)
+    ax.set_aspect("equal")
+    return mesh
+
+
+def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), references=()) -> None:
+    """PNG of the map; ``trajectories`` are (label, along_m array, height_m array) drawn on top."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
+    mesh = draw_excess(ax, m)
+    cb = fig.colorbar(mesh, ax=ax, extend="both")
+    cb.set_label("excess updraft at zero throttle [m/s]")
     for label, along, height in trajectories:
         ax.plot(along, height, lw=1.0, label=label)
     for label, along, height in references:
@@ -126,7 +135,6 @@ def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), referenc
         ax.legend(loc="upper left", fontsize=8)
     ax.set_xlabel("position along the jet axis, upwind positive (NED x for an axis from the north) [m]")
     ax.set_ylabel("height above the floor [m]")
-    ax.set_aspect("equal")
     ax.set_title(title or "feasible soaring: white = zero-throttle hover possible; red too much, blue too little")
     fig.tight_layout()
     fig.savefig(path)

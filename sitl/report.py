@@ -232,30 +232,68 @@ def plot_trajectories(sr: SettingResult, fmap, path: Path) -> str:
     return f"reference {j}"
 
 
-def plot_circling(sr: SettingResult, fmap, path: Path, most: int = 10) -> int:
+def plot_circling(sr: SettingResult, fmap, path: Path, most: int = 12, panels: int = 4) -> int:
     """The circling runs' paths over the last analysis span on the excess-updraft map (the paper's
-    Fig. 7 view), one panel per configuration that has any; returns how many paths were drawn."""
-    from .feasibility import draw_map
+    Fig. 7 view): one panel per configuration that circles differently (a configuration whose circles
+    are another's, run for run, is named in that panel's title); returns how many paths were drawn."""
+    from .feasibility import draw_excess
+    plt = _plt()
     m = sr.metrics
     span = sr.setting.sweep.protocol.circling.analysis_s
     c, s = math.cos(sr.axis_heading_rad), math.sin(sr.axis_heading_rad)
     floor = float(fmap.z_ned.flat[0] + fmap.height_m[0])
-    lines, refs = [], []
+    keep = sr.trajectory_t >= sr.setting.sweep.duration_s - span - 1e-9
+    shown: list[tuple[list[str], Any, np.ndarray]] = []     # (labels, group, circling mask)
     for g in sr.groups:
-        rows = [g.rows.start + j for j in range(g.rows.stop - g.rows.start) if m["run_class"][g.rows.start + j]
-                == "circling"]
-        for row in rows[:most]:
-            j = row - g.rows.start
-            keep = sr.trajectory_t >= sr.setting.sweep.duration_s - span - 1e-9
-            xyz = sr.trajectory[keep, :, row].astype(float)
-            lines.append((f"{group_label(g.preset, g.variant)} ref {j}: {m['circle_period_s'][row]:.0f} s",
-                          xyz[:, 0] * c + xyz[:, 1] * s, floor - xyz[:, 2]))
+        circ = m["run_class"][g.rows] == "circling"
+        if not circ.any():
+            continue
+        path_g = sr.trajectory[:, :, g.rows] if sr.trajectory.size else None
+        for labels, other, other_circ in shown:
+            same = np.array_equal(circ, other_circ) and (path_g is None or np.array_equal(
+                path_g, sr.trajectory[:, :, other.rows]))
+            if same:
+                labels.append(group_label(g.preset, g.variant))
+                break
+        else:
+            shown.append(([group_label(g.preset, g.variant)], g, circ))
+    shown = shown[:panels]
+    cols = max(len(shown), 1)
+    fig, axes = plt.subplots(1, cols, figsize=(5.2 * cols, 4.4), dpi=100, squeeze=False)
+    drawn = 0
+    for ax, (labels, g, circ) in zip(axes[0], shown):
+        draw_excess(ax, fmap)
+        rows = np.nonzero(circ)[0][:most]
+        xs: list[float] = []
+        hs: list[float] = []
+        for j in rows:
+            xyz = sr.trajectory[keep, :, g.rows.start + j].astype(float) if sr.trajectory.size else None
             ref = sr.refs[:, j]
-            refs.append(("ref", ref[0] * c + ref[1] * s, floor - ref[2]))
-    title = (f"circling runs (last {span:g} s of each), {len(lines)} shown" if lines
-             else "no circling run in this sweep")
-    draw_map(fmap, path, title=title, trajectories=lines, references=refs)
-    return len(lines)
+            if xyz is not None:
+                along, height = xyz[:, 0] * c + xyz[:, 1] * s, floor - xyz[:, 2]
+                ax.plot(along, height, lw=0.9)
+                xs += [float(along.min()), float(along.max())]
+                hs += [float(height.min()), float(height.max())]
+            ax.plot([ref[0] * c + ref[1] * s], [floor - ref[2]], "k+", ms=7, mew=1.2)
+            xs.append(float(ref[0] * c + ref[1] * s))
+            hs.append(float(floor - ref[2]))
+            drawn += 1
+        ax.set_xlim(min(xs) - 0.6, max(xs) + 0.6)       # zoomed on the circles, with the arc around them
+        ax.set_ylim(min(hs) - 0.6, max(hs) + 0.6)
+        periods = m["circle_period_s"][g.rows][circ]
+        ax.set_title(f"{' = '.join(labels)}: {int(circ.sum())} circling, period {np.nanmedian(periods):.0f} s",
+                     fontsize=9)
+        ax.set_xlabel("along the jet axis, upwind positive [m]", fontsize=8)
+        ax.set_ylabel("height above the floor [m]", fontsize=8)
+    if not shown:
+        draw_excess(axes[0][0], fmap)
+        axes[0][0].set_title("no circling run in this sweep", fontsize=9)
+    fig.suptitle(f"circling runs: the last {span:g} s of each (up to {most} per panel) on the zero-throttle map; "
+                 "+ = reference", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return drawn
 
 
 def write_run_logs(result: SweepResult, out_dir: Path) -> list[Path]:
