@@ -62,7 +62,9 @@ class BatchFlight:
     def __init__(self, aircraft: AircraftConfig, plant_cfg: PlantConfig, aero: PlantAero, wind,
                  refs_ned: np.ndarray, headings_rad: np.ndarray, state: PlantState,
                  presets: Sequence[str], axes: Sequence[str], sim: SimParams = SimParams(), seed: int = 0,
-                 stall_time_s: float = 0.2, noise_streams: int | None = None):
+                 stall_time_s: float = 0.2, noise_streams: int | None = None, noise_first: int = 0):
+        """``noise_streams``: rows i and i + noise_streams share their noise (``sitl.noise``), whose
+        global stream indices start at ``noise_first`` (a chunk of a sweep's references)."""
         n = refs_ned.shape[1]
         self.n = n
         self.stall_time_s = stall_time_s
@@ -81,10 +83,11 @@ class BatchFlight:
         self.headings = headings_rad
         rng = np.random.default_rng(seed)
         self.sensors = Sensors(plant_cfg.sensors, n, sim.plant_rate_hz, aircraft.controller.gravity_mps2,
-                               seed=int(rng.integers(2**63)), noise_streams=noise_streams)
+                               seed=int(rng.integers(2**63)), noise_streams=noise_streams,
+                               noise_first=noise_first)
         il = plant_cfg.inner_loop
         self.heading = HeadingWander(il.heading_disturbance_rad, il.heading_disturbance_time_s,
-                                     SharedNoise(int(rng.integers(2**63)), n, noise_streams))
+                                     SharedNoise(int(rng.integers(2**63)), n, noise_streams, noise_first))
         self.active = np.ones(n, dtype=bool)
         self.stalled_for = np.zeros(n)
         self.reason = np.array([""] * n, dtype=object)

@@ -40,11 +40,11 @@ class DelayLine:
 
 class Sensors:
     def __init__(self, params: SensorParams, n: int, plant_rate_hz: float, gravity_mps2: float, seed: int = 0,
-                 noise_streams: int | None = None):
+                 noise_streams: int | None = None, noise_first: int = 0):
         self.p = params
         self.n = n
         self.g = gravity_mps2
-        self.noise = SharedNoise(seed, n, noise_streams)
+        self.noise = SharedNoise(seed, n, noise_streams, noise_first)
 
         def steps(latency_s: float) -> int:
             return int(round(latency_s * plant_rate_hz))

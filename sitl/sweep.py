@@ -317,16 +317,21 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
                 progress: Callable[[float], None] | None = None,
                 timings: dict[str, list[int]] | None = None,
                 probes: Sequence[Callable[[Tick, BatchFlight], None]] = (),
-                groups: list[Group] | None = None, record_trajectory: bool = True) -> SettingResult:
+                groups: list[Group] | None = None, record_trajectory: bool = True,
+                first_reference: int = 0) -> SettingResult:
     """Fly one setting; ``probes`` see every controller tick with the flight (for studies that need
     more than the metrics); ``groups`` replaces the setting's preset x variant plan (each group
-    ``refs.shape[1]`` consecutive rows, optionally with its own position gains)."""
+    ``refs.shape[1]`` consecutive rows, optionally with its own position gains).
+
+    ``refs`` may be a chunk of a sweep's references whose first is the sweep's reference
+    ``first_reference``: the noise streams are keyed on that global index (``sitl.noise``), so the
+    runs fly as in the whole sweep's batch (``sitl.runner`` splits sweeps this way)."""
     import time
     sw = setting.sweep
     m = refs.shape[1]
     groups = groups or plan_groups(sw.preset_list(), sw.variants(setting.aircraft), m)
     n = m * len(groups)
-    field_ = build_wind(setting.wind_cfg, n=n, seed=sw.seed + 1, streams=m)   # paired over presets
+    field_ = build_wind(setting.wind_cfg, n=n, seed=sw.seed + 1, streams=m, first=first_reference)   # paired
     R = np.tile(refs, (1, len(groups)))
     S = np.tile(starts, (1, len(groups)))
     presets = [g.preset for g in groups for _ in range(m)]
@@ -336,7 +341,8 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
     heading = _axis_heading(setting, steady)
     flight = BatchFlight(setting.aircraft, setting.plant, setting.aero, field_, R, np.full(n, heading),
                          initial_state(trim, S), presets, axes, sw.sim, seed=sw.seed + 2,
-                         stall_time_s=sw.protocol.stall_time_s, noise_streams=m)
+                         stall_time_s=sw.protocol.stall_time_s, noise_streams=m,
+                         noise_first=first_reference)
     for g in groups:
         if g.position_gain_per_s is not None:
             flight.ctrl.set_gains(position_per_s=g.position_gain_per_s, rows=g.rows)
@@ -345,7 +351,8 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
     traj_t: list[float] = []
     traj: list[np.ndarray] = []
     ticks = [0]
-    logged = {(g.preset, g.variant, j): g.rows.start + j for g in groups for j in sw.logged_references()}
+    logged = {(g.preset, g.variant, j): g.rows.start + j - first_reference for g in groups
+              for j in sw.logged_references() if first_reference <= j < first_reference + m}
     run_logs: dict = {key: [] for key in logged}
 
     def observe(tick: Tick) -> None:

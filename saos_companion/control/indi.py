@@ -344,6 +344,10 @@ class SaosController:
                   xp.where(reduced, du_t_zero, du[2])]
             mode = xp.where(reduced, xp.where(self.use_xy, MODE_REDUCED_XY, MODE_REDUCED_YZ), MODE_FULL)
             iterations += red.iterations
+        elif self.status_reduced is not None:
+            # no row reduced: every row's warm start is cleared, as it is for the rows that are not
+            # reduced when others are, so a row's steps do not depend on the other rows of a batch
+            self.status_reduced = [xp.where(reduced, s, 0) for s in self.status_reduced]
         self.reduced_time_s = xp.where(ok, xp.where(reduced, self.reduced_time_s + self.dt, 0.0),
                                        self.reduced_time_s)
         self.reduced_prev = xp.where(ok, reduced, self.reduced_prev)

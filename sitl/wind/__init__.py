@@ -57,15 +57,16 @@ def load_wind_config(name_or_path: str | Path, overrides: dict[str, Any] | None 
     return cfg
 
 
-def build_wind(cfg: WindConfig, n: int = 1, seed: int = 0, streams: int | None = None) -> Any:
+def build_wind(cfg: WindConfig, n: int = 1, seed: int = 0, streams: int | None = None, first: int = 0) -> Any:
     """The steady field of ``cfg``, wrapped with turbulence and gusts for ``n`` aircraft if enabled
-    (``streams``: how many distinct realisations, repeated over the rows; default one per row)."""
+    (``streams``: how many distinct realisations, repeated over the rows, default one per row;
+    ``first``: the global index of the first, ``sitl.noise``)."""
     if cfg.type == "grid":
         base: Any = GriddedWind(load_grid(cfg.grid), cfg.grid.outside)
     else:
         base = OjfRampWind(cfg.ojf_ramp)
     if cfg.turbulence.active:
-        return TurbulentWind(base, cfg.turbulence, n, seed, streams)
+        return TurbulentWind(base, cfg.turbulence, n, seed, streams, first)
     return base
 
 

@@ -49,22 +49,26 @@ class TurbulenceParams:
 class TurbulentWind:
     """``base`` plus turbulence and gusts for ``n`` aircraft (rows of the position arrays)."""
 
-    def __init__(self, base, params: TurbulenceParams, n: int, seed: int = 0, streams: int | None = None):
-        """``streams`` < n: rows i and i + streams share their random draws (``sitl.noise``)."""
+    def __init__(self, base, params: TurbulenceParams, n: int, seed: int = 0, streams: int | None = None,
+                 first: int = 0):
+        """``streams`` < n: rows i and i + streams share their random draws (``sitl.noise``); ``first``:
+        the global index of the first stream (a chunk of a sweep's references)."""
         self.base = base
         self.p = params
         self.n = n
-        self.noise = SharedNoise(seed, n, streams)
+        self.noise = SharedNoise(seed, n, streams, first)
         self.state = np.zeros((5, n))       # unit-variance first stages (3 axes) + the transverse second stages
         self.t_last: float | None = None
-        self.gust_start = np.full(n, -np.inf)
-        self.gust_sign = np.ones(n)
-        self.next_gust = self._draw_gap(np.zeros(n))
+        # gusts per stream (the rows of a stream meet the same gusts), repeated over the rows
+        m = self.noise.streams
+        self.gust_start = np.full(m, -np.inf)
+        self.gust_sign = np.ones(m)
+        self.next_gust = self._draw_gap(np.zeros(m), np.arange(m))
 
-    def _draw_gap(self, t0: np.ndarray) -> np.ndarray:
+    def _draw_gap(self, t0: np.ndarray, streams: np.ndarray) -> np.ndarray:
         if self.p.gust_rate_per_min <= 0.0:
-            return np.full(self.n, np.inf)
-        return t0 + self.noise.exponential(60.0 / self.p.gust_rate_per_min)
+            return np.full(len(streams), np.inf)
+        return t0 + self.noise.exponential(60.0 / self.p.gust_rate_per_min, streams)
 
     def inside(self, x, y, z):
         return self.base.inside(x, y, z)
@@ -102,16 +106,15 @@ class TurbulentWind:
             gn, ge, gd = self._turbulence(dt, un, ue, ud, speed)
             un, ue, ud = un + sigma * gn, ue + sigma * ge, ud + sigma * gd
         if p.gust_rate_per_min > 0.0:
-            starting = t >= self.next_gust
-            if np.any(starting):
-                self.gust_start = np.where(starting, t, self.gust_start)
-                self.gust_sign = np.where(starting, self.noise.sign(), self.gust_sign)
-                self.next_gust = np.where(starting, self._draw_gap(np.full(self.n, t)) + p.gust_duration_s,
-                                          self.next_gust)
+            starting = np.nonzero(t >= self.next_gust)[0]
+            if starting.size:
+                self.gust_start[starting] = t
+                self.gust_sign[starting] = self.noise.sign(starting)
+                self.next_gust[starting] = self._draw_gap(np.full(starting.size, t), starting) + p.gust_duration_s
             age = t - self.gust_start
             active = (age >= 0.0) & (age <= p.gust_duration_s)
-            shape = np.where(active, 0.5 * (1.0 - np.cos(2.0 * math.pi * np.clip(age, 0.0, p.gust_duration_s) / p.gust_duration_s)),
-                             0.0) * self.gust_sign
+            shape = self.noise.tile(np.where(active, 0.5 * (1.0 - np.cos(2.0 * math.pi * np.clip(age, 0.0, p.gust_duration_s)
+                                                                         / p.gust_duration_s)), 0.0) * self.gust_sign)
             horiz = np.maximum(np.sqrt(un * un + ue * ue), 1e-9)
             along = p.gust_along_wind_mps * shape
             un, ue = un + along * un / horiz, ue + along * ue / horiz
