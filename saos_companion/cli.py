@@ -141,6 +141,15 @@ def _add_flight_setup_args(p: argparse.ArgumentParser, plant_models: Sequence[st
                    help="simulated aircraft: point_mass (default) or sixdof (rigid body + emulated autopilot)")
 
 
+def _add_runner_args(p: argparse.ArgumentParser) -> None:
+    """Where a batch job's chunks fly (sitl.runner): this machine's cores, or a Dask cluster."""
+    p.add_argument("--workers", type=int, help="worker processes of the embedded Dask cluster (default: one per "
+                                               "core; 1: in this process, without Dask)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786", help="fly on an existing Dask cluster (see docs/sitl.md)")
+    p.add_argument("--chunk", type=int, metavar="N", help="references per chunk, each one batch (default: about two "
+                                                          "chunks per worker)")
+
+
 SIMULATOR_COMMANDS = ("sitl", "sweep", "study", "demo")
 
 
@@ -227,6 +236,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                          help="a sweep setting, or a wind.*, plant.* or aircraft.* key (one value), e.g. "
                               "aircraft.controller.search.dwell_s=3")
     ssearch.add_argument("--out", default="search_study.csv", help="per-start CSV (default: %(default)s)")
+    _add_runner_args(ssearch)
     ssearch.set_defaults(func=cmd_sitl_search)
     sparams = sitl_sub.add_parser("params", help="list every plant, wind and sweep tunable")
     sparams.set_defaults(func=cmd_sitl_params)
@@ -275,7 +285,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                                           "recover": "output file (default FILE_recovered.mcap)"}[name])
         p.set_defaults(func=cmd_log)
 
-    sweep = sub.add_parser("sweep", help="the paper's ablation: presets x random references, batched in-process")
+    sweep = sub.add_parser("sweep", help="the paper's ablation: presets x random references, batched, on every core "
+                                         "or a Dask cluster")
     _add_flight_setup_args(sweep, PLANT_MODEL_CHOICES)
     sweep.add_argument("--scenario", nargs="?", const="", metavar="NAME",
                        help="a bundled scenario (configs/scenarios) or scenario file; alone: list them")
@@ -294,6 +305,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     sweep.add_argument("--log-refs", metavar="J,K", help="also write MCAP logs of every preset's run at these "
                                                         "reference indices")
     sweep.add_argument("--no-plots", action="store_true", help="write CSV and JSON only")
+    _add_runner_args(sweep)
     sweep.set_defaults(func=cmd_sweep)
 
     study = sub.add_parser("study", help="the simulator's studies: what makes BASE circle (circling), the gain "
@@ -317,6 +329,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         p.add_argument("--duration", type=float, help="seconds per run (default 100)")
         p.add_argument("--seed", type=int, help="seed (default 1)")
         p.add_argument("--out", help="output folder (default <study>-<date>-<time>)")
+        _add_runner_args(p)
         p.set_defaults(func=cmd_study)
     return parser
 

@@ -126,11 +126,10 @@ def parse_cases(text: str | None) -> list[int]:
     return picked
 
 
-def run_case(case: Case, sweep_values: dict[str, Any],
-             progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
-    """Every chosen preset for one case; one dict per row of the table."""
-    from .report import summarise
-    from .sweep import load_sweep_params, resolve_settings, run_sweep
+def case_job(case: Case, sweep_values: dict[str, Any]):
+    """The case as one runner job (``sitl.jobs.SettingJob``): its setting at references drawn in its
+    own zero-throttle region."""
+    from .sweep import load_sweep_params, resolve_settings, sweep_jobs
     fixed = dict(case.changes)
     values = {**sweep_values, **case.sweep}
     if case.scenario:
@@ -138,14 +137,43 @@ def run_case(case: Case, sweep_values: dict[str, Any],
         sc = load_scenario(case.scenario)
         fixed = {**sc.fixed, **fixed}
         values = {**sweep_values, **sc.sweep, **case.sweep}
-    settings = resolve_settings(load_sweep_params(values), [], values, fixed=fixed)
-    result = run_sweep(settings, (lambda i, t: progress(t)) if progress else None)
-    rows = []
-    for sr in result.settings:
-        sides = contour_sides(sr)
-        for g, row in zip(sr.groups, summarise(sr)):
-            rows.append({**row, **side_outcomes(sr, g, sides), "case": case.name, "wall_s": sr.wall_s})
-    return rows
+    return sweep_jobs(resolve_settings(load_sweep_params(values), [], values, fixed=fixed))[0]
+
+
+def case_rows(case: Case, sr) -> list[dict[str, Any]]:
+    """One dict per row of the table: every preset of the case's flown setting."""
+    from .report import summarise
+    sides = contour_sides(sr)
+    return [{**row, **side_outcomes(sr, g, sides), "case": case.name, "wall_s": sr.wall_s}
+            for g, row in zip(sr.groups, summarise(sr))]
+
+
+def run_cases(cases: list[Case], sweep_values: dict[str, Any], options=None, progress=None,
+              on_case: Callable[[int, list[dict[str, Any]]], None] | None = None):
+    """Every case through the runner (``sitl.runner``), their chunks side by side; ``on_case(i, rows)``
+    as each case's last chunk is in. Returns (rows per case in order, None where every run failed;
+    the runner's outcome)."""
+    from .jobs import join_setting
+    from .runner import RunOptions, run
+    jobs = [case_job(case, sweep_values) for case in cases]
+    rows: list[list[dict[str, Any]] | None] = [None] * len(cases)
+
+    def block_done(b: int, pieces) -> None:
+        sr = join_setting(jobs[b], pieces)
+        if sr is not None:
+            rows[b] = case_rows(cases[b], sr)
+            if on_case is not None:
+                on_case(b, rows[b])
+
+    outcome = run([job.block(case.name) for case, job in zip(cases, jobs)], options or RunOptions(workers=1),
+                  progress=progress, on_block=block_done)
+    return rows, outcome
+
+
+def run_case(case: Case, sweep_values: dict[str, Any], options=None) -> list[dict[str, Any]]:
+    """Every chosen preset for one case; one dict per row of the table."""
+    rows, _ = run_cases([case], sweep_values, options)
+    return rows[0] or []
 
 
 def contour_sides(sr) -> Any:

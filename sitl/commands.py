@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -109,8 +111,8 @@ def print_tables(result, out: Console) -> None:
                           f"{_fmt(row['offset_up_cm'], 1)} cm")
         out.print(table)
         print_circling_table(sr, out)
-        out.print(f"flown in {sr.wall_s:.1f} s wall for {sr.metrics['diverged'].size} runs x {sw.duration_s:g} s "
-                  f"= {sr.metrics['diverged'].size * sw.duration_s / max(sr.wall_s, 1e-9):.0f}x real time")
+        out.print(f"its batches took {sr.wall_s:.1f} s for {sr.metrics['diverged'].size} runs x {sw.duration_s:g} s "
+                  f"= {sr.metrics['diverged'].size * sw.duration_s / max(sr.wall_s, 1e-9):.0f}x real time per worker")
 
 
 def print_circling_table(sr, out: Console) -> None:
@@ -159,11 +161,47 @@ def scenario_values(args: argparse.Namespace):
     return scenario, {**scenario.sweep, **_sweep_values(args)}
 
 
+def run_options(args: argparse.Namespace):
+    """``--workers``/``--scheduler``/``--chunk`` as the runner's options (sitl.runner)."""
+    from .runner import RunOptions
+    workers, scheduler = getattr(args, "workers", None), getattr(args, "scheduler", None)
+    if workers is not None and scheduler:
+        raise ConfigError(["--workers and --scheduler: give one (a cluster's workers are its own)"])
+    options = RunOptions(workers=workers, scheduler=scheduler, chunk=getattr(args, "chunk", None))
+    options.check()
+    return options
+
+
+@contextlib.contextmanager
+def chunk_progress(out: Console, what: str):
+    """A progress bar fed by the runner: chunks done of all, the running chunk's share (in process), ETA."""
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[chunks]}"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
+        task = bar.add_task(what, total=None, chunks="starting")
+
+        def update(done: int, total: int, partial: float) -> None:
+            bar.update(task, total=max(total, 1), completed=done + partial, chunks=f"{done}/{total} chunks")
+
+        yield update
+
+
+def report_outcome(outcome, out: Console) -> bool:
+    """Where it flew and what failed (one plain line per failing reference); True if runs are missing."""
+    out.print(f"flown in {outcome.wall_s:.1f} s wall: {outcome.chunks} chunk(s) {outcome.where}")
+    for failure in outcome.failures:
+        print(failure.line(), file=sys.stderr)
+    if outcome.missing_runs:
+        print(f"{outcome.missing_runs} run(s) missing: the tables and files hold the others", file=sys.stderr)
+    return bool(outcome.missing_runs)
+
+
 def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
-    from .report import write_outputs
+    from .report import RunsStream, write_outputs
+    from .runner import Interrupted
     from .sweep import load_sweep_params, parse_vary, resolve_settings, run_sweep
     if getattr(args, "scenario", None) == "":
         return print_scenarios(out)
+    options = run_options(args)
     scenario, values = scenario_values(args)
     base = load_sweep_params(values)
     settings = resolve_settings(base, parse_vary(args.vary), values, fixed=scenario.fixed)
@@ -171,14 +209,21 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
     runs = len(settings)
     out.print(f"scenario {scenario.name}: {runs} setting(s) x {base.references} references x {base.duration_s:g} s; "
               f"writing to {out_dir}")
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
-        tasks = [bar.add_task(s.label, total=s.sweep.duration_s) for s in settings]
-
-        def progress(i: int, t: float) -> None:
-            bar.update(tasks[i], completed=t)
-
-        result = run_sweep(settings, progress)
+    stream = RunsStream(out_dir / "runs.csv")        # the runs as they arrive; rewritten in order at the end
+    try:
+        with chunk_progress(out, "sweep") as progress:
+            result = run_sweep(settings, options, progress, on_piece=lambda b, lo, hi, sr: stream.add(sr))
+    except Interrupted as exc:
+        stream.close()
+        done = sum(len(p) for p in exc.outcome.pieces)
+        print(f"interrupted: {done} chunk(s) were in; their runs are in {stream.path}", file=sys.stderr)
+        return 130
+    finally:
+        stream.close()
+    missing = report_outcome(result.outcome, out)
+    if not result.settings:
+        print("no run finished: nothing to tabulate", file=sys.stderr)
+        return 1
     print_tables(result, out)
     try:
         written = write_outputs(result, out_dir, plots=not args.no_plots, scenario=scenario.name)
@@ -186,7 +231,7 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
         written = write_outputs(result, out_dir, plots=False, scenario=scenario.name)
         out.print("matplotlib is not installed (pip install 'saos-companion[plots]'): CSV and JSON only")
     out.print("wrote " + ", ".join(str(p) for p in written))
-    return 0
+    return 1 if missing else 0
 
 
 def print_search_table(result, out: Console) -> None:
@@ -211,16 +256,14 @@ def print_search_table(result, out: Console) -> None:
     if missing:
         out.print("no start could be placed " + ", ".join(missing) + " of the feasible region inside the search box "
                   "and the flyable field (with the success test failing there)")
-    out.print(f"flown in {result.wall_s:.1f} s wall")
 
 
 def run_search_command(args: argparse.Namespace, out: Console) -> int:
     import csv
 
-    import numpy as np
-
     from .search_study import StudyParams, run_search_study
     from .sweep import load_sweep_params, parse_vary, resolve_settings
+    options = run_options(args)
     scoped = [item for item in args.set if item.split(".", 1)[0] in ("wind", "plant", "aircraft")]
     args.set = [item for item in args.set if item not in scoped]
     values = _sweep_values(args)
@@ -234,27 +277,36 @@ def run_search_command(args: argparse.Namespace, out: Console) -> int:
     out_csv = Path(args.out)
     try:
         out_csv.parent.mkdir(parents=True, exist_ok=True)
-        out_csv.open("a").close()
+        fh = out_csv.open("w", newline="")
     except OSError as exc:
         raise ConfigError([f"--out {out_csv}: cannot write there: {exc.strerror or exc}"]) from None
-    with Progress(TextColumn("search study"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
-        task = bar.add_task("", total=p.duration_s)
-        result = run_search_study(setting, p, lambda t: bar.update(task, completed=t))
-    print_search_table(result, out)
-    m = result.starts.shape[1]
-    with out_csv.open("w", newline="") as fh:
+    from .runner import Interrupted
+    from .search_study import CSV_HEADER, piece_rows
+    with fh:                                   # the runs as their chunks arrive, then in order
         w = csv.writer(fh)
-        w.writerow(["preset", "axes", "search", "case", "start_x_m", "start_y_m", "start_z_m", "success_time_s",
-                    "final_ref_x_m", "final_ref_y_m", "final_ref_z_m"])
-        for gi, (preset, axes, with_search) in enumerate(result.groups):
-            for j in range(m):
-                i = gi * m + j
-                w.writerow([preset, axes, int(with_search), result.labels[j], *np.round(result.starts[:, j], 4),
-                            "" if not np.isfinite(result.success_t[i]) else round(float(result.success_t[i]), 2),
-                            *np.round(result.final_ref[:, i], 4)])
+        w.writerow(CSV_HEADER)
+        fh.flush()
+
+        def arrived(piece) -> None:
+            w.writerows(piece_rows(piece))
+            fh.flush()
+
+        try:
+            with chunk_progress(out, "search study") as progress:
+                result = run_search_study(setting, p, progress, options=options, on_piece=arrived)
+        except Interrupted:
+            print(f"interrupted: the runs of the chunks that were in are in {out_csv}", file=sys.stderr)
+            return 130
+    missing = report_outcome(result.outcome, out)
+    print_search_table(result, out)
+    partial = out_csv.with_name(out_csv.name + ".part")
+    with partial.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_HEADER)
+        w.writerows(result.csv_rows())
+    partial.replace(out_csv)
     out.print(f"wrote {out_csv}")
-    return 0
+    return 1 if missing else 0
 
 
 def run_sitl(args, out: Console) -> int:
@@ -361,31 +413,44 @@ def run_circling_study(args: argparse.Namespace, out: Console) -> int:
         rows = cs.read_rows(Path(args.tables))
         out.print("\n".join(cs.factor_table(rows) + [""] + cs.side_table(rows)), soft_wrap=True)
         return 0
+    from .runner import Interrupted
+    options = run_options(args)
     scenario, values = _study_values(args, "BASE")
     picked = cs.parse_cases(args.cases)
     out_dir = _writable_out_dir(args, "circling-study")
-    rows: list[dict[str, Any]] = []
-    duration = float(values.get("duration_s", 100.0))
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f}"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
-        task = bar.add_task(f"{len(picked)} cases", total=len(picked) * duration)
-        for k, i in enumerate(picked):
-            case = cs.CASES[i]
-            cs_fixed = {**scenario.fixed, **case.changes}
-            case = cs.Case(case.name, cs_fixed, case.source, case.sweep, case.scenario)
-            bar.update(task, description=f"case {k + 1}/{len(picked)}: {case.name}")
-            rows += cs.run_case(case, values, lambda t, k=k: bar.update(task, completed=k * duration + t))
-            cs.write_rows(rows, out_dir / "rows.csv")       # after every case: an interrupted study keeps its rows
+    cases = [cs.Case(c.name, {**scenario.fixed, **c.changes}, c.source, c.sweep, c.scenario)
+             for c in (cs.CASES[i] for i in picked)]
+    done: dict[int, list[dict[str, Any]]] = {}
+
+    def case_in(i: int, rows: list[dict[str, Any]]) -> None:
+        done[i] = rows          # rows.csv after every case, in case order: an interrupted study keeps its rows
+        cs.write_rows([r for k in sorted(done) for r in done[k]], out_dir / "rows.csv")
+
+    try:
+        with chunk_progress(out, f"{len(cases)} case(s)") as progress:
+            per_case, outcome = cs.run_cases(cases, values, options, progress, on_case=case_in)
+    except Interrupted:
+        print(f"interrupted: {len(done)} of {len(cases)} case(s) were in"
+              + (f"; their rows are in {out_dir / 'rows.csv'}" if done else ""), file=sys.stderr)
+        return 130
+    missing = report_outcome(outcome, out)
+    rows = [r for case_rows in per_case if case_rows for r in case_rows]
+    if not rows:
+        print("no case finished: nothing to tabulate", file=sys.stderr)
+        return 1
     out.print("\n".join(cs.factor_table(rows) + ["", "converged/circling/diverged [%] (references) by the "
                                                   "side of the zero-throttle contour:"] + cs.side_table(rows)),
               soft_wrap=True)
     out.print(f"wrote {out_dir / 'rows.csv'}")
-    return 0
+    return 1 if missing else 0
 
 
 def run_gain_study(args: argparse.Namespace, out: Console) -> int:
     from . import gain_study as gs
-    from .sweep import load_sweep_params, resolve_settings
+    from .report import RunsStream, write_runs_csv
+    from .runner import Interrupted
+    from .sweep import SweepResult, load_sweep_params, resolve_settings
+    options = run_options(args)
     x_gains = gs.parse_gains(args.x_gains, "--x-gains")
     z_gains = gs.parse_gains(args.z_gains, "--z-gains")
     scenario, values = _study_values(args, "BASE,SAOS")
@@ -395,12 +460,24 @@ def run_gain_study(args: argparse.Namespace, out: Console) -> int:
     out.print(f"scenario {scenario.name}: {len(x_gains)} x {len(z_gains)} gains x {configs} configuration(s) x "
               f"{setting.sweep.references} references x {setting.sweep.duration_s:g} s, one batch of "
               f"{len(x_gains) * len(z_gains) * configs * setting.sweep.references} runs")
-    with Progress(TextColumn("gain map"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
-        task = bar.add_task("", total=setting.sweep.duration_s)
-        gm = gs.run_gain_map(setting, x_gains, z_gains, lambda t: bar.update(task, completed=t))
+    stream = RunsStream(out_dir / "runs.csv")          # every run as its chunk arrives
+    try:
+        with chunk_progress(out, "gain map") as progress:
+            gm = gs.run_gain_map(setting, x_gains, z_gains, options, progress,
+                                 on_piece=lambda b, lo, hi, sr: stream.add(sr))
+    except Interrupted as exc:
+        done = sum(len(p) for p in exc.outcome.pieces)
+        print(f"interrupted: {done} chunk(s) were in; their runs are in {stream.path}", file=sys.stderr)
+        return 130
+    finally:
+        stream.close()
+    missing = report_outcome(gm.outcome, out)
+    if gm.result is None:
+        print("no run finished: nothing to map", file=sys.stderr)
+        return 1
     gs.write_cells(gm, out_dir / "cells.csv")
-    written = [out_dir / "cells.csv"]
+    write_runs_csv(SweepResult([gm.result]), stream.path)     # now in cell and reference order
+    written = [out_dir / "cells.csv", stream.path]
     for preset, variant in gs.configurations(gm):
         table = Table(title=f"{preset if variant == '-' else f'{preset} ({variant})'}: converged / circling / "
                             "diverged [%] per cell (rows: vertical gain, columns: longitudinal gain)")
@@ -416,5 +493,5 @@ def run_gain_study(args: argparse.Namespace, out: Console) -> int:
         written += gs.plot(gm, out_dir, f"scenario {scenario.name}")
     except ImportError:
         out.print("matplotlib is not installed (pip install 'saos-companion[plots]'): no PNG written")
-    out.print(f"flown in {gm.wall_s:.1f} s wall; wrote " + ", ".join(str(p) for p in written))
-    return 0
+    out.print("wrote " + ", ".join(str(p) for p in written))
+    return 1 if missing else 0

@@ -6,7 +6,7 @@ switching ones) on both plants, at the same seeded references and starts. Refere
 case from that case's own zero-throttle region (a knob such as the propeller's drag moves it), so
 within a case every preset and both plants are a paired comparison; across cases they are not.
 
-    python -m sitl.fidelity_study --refs 200 --duration 100 --workers 2 --out fidelity
+    python -m sitl.fidelity_study --refs 200 --duration 100 --out fidelity      # on every core (sitl.runner)
 
 writes ``rows.csv`` (one row per case x plant x preset/variant) and prints the tables.
 """
@@ -17,7 +17,6 @@ import argparse
 import csv
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -63,20 +62,45 @@ COLUMNS = ("case", "plant", "preset", "variant", "runs", "converged_pct", "diver
            "reduced_pct", "offset_along_cm", "offset_across_cm", "offset_up_cm", "wall_s")
 
 
-def run_case(name: str, values: dict[str, Any], sweep_values: dict[str, Any]) -> list[dict[str, Any]]:
-    """Both plants x every preset for one case; one dict per row of the tables."""
-    from .report import summarise
-    from .sweep import load_sweep_params, resolve_settings, run_sweep
+def case_jobs(values: dict[str, Any], sweep_values: dict[str, Any]) -> list[Any]:
+    """One runner job (``sitl.jobs.SettingJob``) per plant for one case, at the same references."""
+    from .sweep import load_sweep_params, resolve_settings, sweep_jobs
     scoped = [(k, [v]) for k, v in values.items()]
     base = load_sweep_params(sweep_values)
-    settings = resolve_settings(base, scoped + [("sweep.sim.plant_model", list(PLANTS))], sweep_values)
-    result = run_sweep(settings)
-    rows = []
-    for sr in result.settings:
-        plant = sr.setting.sweep.sim.plant_model
-        for row in summarise(sr):
-            rows.append({**row, "case": name, "plant": plant, "wall_s": sr.wall_s})
-    return rows
+    return sweep_jobs(resolve_settings(base, scoped + [("sweep.sim.plant_model", list(PLANTS))], sweep_values))
+
+
+def setting_rows(name: str, sr) -> list[dict[str, Any]]:
+    """One dict per row of the tables: every preset of one case on one plant."""
+    from .report import summarise
+    return [{**row, "case": name, "plant": sr.setting.sweep.sim.plant_model, "wall_s": sr.wall_s}
+            for row in summarise(sr)]
+
+
+def run_cases(picked: list[int], sweep_values: dict[str, Any], options=None, progress=None,
+              on_rows=None):
+    """The picked cases x both plants through the runner (``sitl.runner``); ``on_rows(rows so far)``
+    after each case x plant is in. Returns (rows in case and plant order, the runner's outcome)."""
+    from .jobs import join_setting
+    from .runner import RunOptions, run
+    jobs, names = [], []
+    for i in picked:
+        name, values = CASES[i]
+        for job in case_jobs(values, sweep_values):
+            jobs.append(job)
+            names.append(name)
+    rows: dict[int, list[dict[str, Any]]] = {}
+
+    def block_done(b: int, pieces) -> None:
+        sr = join_setting(jobs[b], pieces)
+        if sr is not None:
+            rows[b] = setting_rows(names[b], sr)
+            if on_rows is not None:
+                on_rows([r for k in sorted(rows) for r in rows[k]])
+
+    blocks = [job.block(f"{name} / {job.setting.sweep.sim.plant_model}") for name, job in zip(names, jobs)]
+    outcome = run(blocks, options or RunOptions(workers=1), progress=progress, on_block=block_done)
+    return [r for k in sorted(rows) for r in rows[k]], outcome
 
 
 MECHANISM_VARIANTS: list[tuple[str, dict[str, Any]]] = [
@@ -203,7 +227,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--aircraft", default="eclipson_c")
     parser.add_argument("--cases", default="", help="comma-separated case numbers (default: all); 0 = default")
-    parser.add_argument("--workers", type=int, default=1, help="cases flown in parallel processes")
+    parser.add_argument("--workers", type=int, help="worker processes of the embedded Dask cluster (default: one "
+                        "per core; 1: in this process)")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:8786", help="fly on an existing Dask cluster")
+    parser.add_argument("--chunk", type=int, metavar="N", help="references per chunk (default: about two per worker)")
     parser.add_argument("--out", default="fidelity", help="output folder (default %(default)s)")
     parser.add_argument("--mechanism", action="store_true", help="instead of the cases: how a heading error turns "
                         "into roll and lateral drift on each plant (regressions on the sideslip)")
@@ -233,25 +260,35 @@ def main(argv: list[str] | None = None) -> int:
                     "aircraft": args.aircraft}
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
+    from rich.console import Console
+
+    from .commands import chunk_progress, report_outcome, run_options
+    from .runner import Interrupted
+
+    def write(rows: list[dict[str, Any]]) -> None:        # after every case x plant: an interruption keeps them
+        with (out_dir / "rows.csv").open("w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: _fmt(r[k]) for k in COLUMNS})
+
+    console = Console(stderr=True)
     try:
-        with ProcessPoolExecutor(max_workers=max(args.workers, 1)) as pool:
-            futures = [(i, pool.submit(run_case, *CASES[i], sweep_values)) for i in picked]
-            for i, fut in futures:
-                rows.extend(fut.result())
-                print(f"[{time.perf_counter() - t0:6.0f} s] case {i} ({CASES[i][0]}) done", file=sys.stderr, flush=True)
+        options = run_options(args)
+        with chunk_progress(console, f"{len(picked)} case(s) x {len(PLANTS)} plants") as progress:
+            rows, outcome = run_cases(picked, sweep_values, options, progress, on_rows=write)
     except ConfigError as exc:
         print("\n".join(exc.messages), file=sys.stderr)
         return 2
-    with (out_dir / "rows.csv").open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: _fmt(r[k]) for k in COLUMNS})
+    except Interrupted:
+        print(f"interrupted: the rows of the cases that were in are in {out_dir / 'rows.csv'}", file=sys.stderr)
+        return 130
+    missing = report_outcome(outcome, console)
+    write(rows)
     print_tables(rows)
     print(f"\nwrote {out_dir / 'rows.csv'} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-    return 0
+    return 1 if missing else 0
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -52,6 +52,7 @@ class GainMap:
     wall_s: float
     references: int
     result: Any = None               # the SettingResult (every run's metrics, groups in plan order)
+    outcome: Any = None              # the runner's Outcome
 
 
 def plan(presets: Sequence[str], variants: Sequence[str], x_gains, z_gains, m: int, y_gain: float):
@@ -70,18 +71,29 @@ def plan(presets: Sequence[str], variants: Sequence[str], x_gains, z_gains, m: i
     return groups
 
 
-def run_gain_map(setting, x_gains, z_gains, progress: Callable[[float], None] | None = None) -> GainMap:
-    from .report import circling_row
-    from .sweep import draw_references, draw_starts, run_setting
-    from .wind import steady_wind
+def gain_job(setting, x_gains, z_gains):
+    """Every cell of every configuration as one runner job (``sitl.jobs.SettingJob``, per-group gains)."""
+    from .sweep import sweep_jobs
+    job = sweep_jobs([setting])[0]
     sw = setting.sweep
-    rng = np.random.default_rng(sw.seed)
-    field_ = steady_wind(setting.wind_cfg)
-    refs = draw_references(setting, field_, rng)
-    starts = draw_starts(setting, field_, refs, rng)
     y_gain = setting.aircraft.controller.position_gain_per_s[1]
-    groups = plan(sw.preset_list(), sw.variants(setting.aircraft), x_gains, z_gains, refs.shape[1], y_gain)
-    sr = run_setting(setting, refs, starts, progress, groups=groups, record_trajectory=False)
+    job.groups = plan(sw.preset_list(), sw.variants(setting.aircraft), x_gains, z_gains, job.references, y_gain)
+    job.record_trajectory = False
+    return job
+
+
+def run_gain_map(setting, x_gains, z_gains, options=None, progress=None, on_piece=None) -> GainMap:
+    """The map through the runner (``sitl.runner``; ``options`` default: in this process); None in
+    ``result`` and no cells if every reference failed (``outcome`` says why)."""
+    from .jobs import join_setting
+    from .report import circling_row
+    from .runner import RunOptions, run
+    job = gain_job(setting, x_gains, z_gains)
+    outcome = run([job.block("gain map")], options or RunOptions(workers=1), on_piece, progress)
+    sr = join_setting(job, outcome.pieces[0])
+    if sr is None:
+        return GainMap(tuple(x_gains), tuple(z_gains), [], outcome.wall_s, 0, None, outcome)
+    groups = sr.groups
     m = sr.metrics
     cells = []
     for g in groups:
@@ -98,7 +110,7 @@ def run_gain_map(setting, x_gains, z_gains, progress: Callable[[float], None] | 
                       "mean_throttle_pct": 100.0 * thr,
                       **{k: circ[k] for k in ("circle_period_s", "circle_amplitude_along_cm", "circle_amplitude_up_cm",
                                               "circles_horizontal", "circles_vertical", "circles_ellipse", "circles_diagonal")}})
-    return GainMap(tuple(x_gains), tuple(z_gains), cells, sr.wall_s, refs.shape[1], sr)
+    return GainMap(tuple(x_gains), tuple(z_gains), cells, outcome.wall_s, sr.refs.shape[1], sr, outcome)
 
 
 def write_cells(gm: GainMap, path: Path) -> None:

@@ -113,22 +113,57 @@ def transitions(result: SettingResult, base: str = "BASE") -> list[dict[str, Any
     return out
 
 
+RUN_HEADER = ("setting", "preset", "variant", "reference", "ref_x_m", "ref_y_m", "ref_z_m", "start_x_m",
+              "start_y_m", "start_z_m", *RUN_COLUMNS)
+
+
+def run_rows(sr: SettingResult):
+    """One ``RUN_HEADER`` row per run of a setting (or of a chunk of its references); a group with its
+    own position gains (a gain map's cell) names them after the setting's label."""
+    m = sr.metrics
+    for g in sr.groups:
+        label = sr.setting.label
+        if g.position_gain_per_s is not None:
+            label += "; position gains " + "/".join(f"{k:g}" for k in g.position_gain_per_s) + " 1/s"
+        for j, row in enumerate(range(g.rows.start, g.rows.stop)):
+            values = []
+            for col in RUN_COLUMNS:
+                v = m[col][row]
+                values.append(v if isinstance(v, str) else (int(v) if isinstance(v, (bool, np.bool_))
+                                                             else f"{float(v):.6g}"))
+            yield [label, g.preset, g.variant, sr.reference_index(j), *(f"{v:.4f}" for v in sr.refs[:, j]),
+                   *(f"{v:.4f}" for v in sr.starts[:, j]), *values]
+
+
 def write_runs_csv(result: SweepResult, path: Path) -> None:
-    with path.open("w", newline="", encoding="utf-8") as fh:
+    """Every run in setting, group, reference order (written beside, then moved over ``path``: a
+    ``runs.csv`` streamed while the sweep flew is replaced whole)."""
+    partial = path.with_name(path.name + ".part")
+    with partial.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["setting", "preset", "variant", "reference", "ref_x_m", "ref_y_m", "ref_z_m", "start_x_m",
-                    "start_y_m", "start_z_m", *RUN_COLUMNS])
+        w.writerow(RUN_HEADER)
         for sr in result.settings:
-            m = sr.metrics
-            for g in sr.groups:
-                for j, row in enumerate(range(g.rows.start, g.rows.stop)):
-                    values = []
-                    for col in RUN_COLUMNS:
-                        v = m[col][row]
-                        values.append(v if isinstance(v, str) else (int(v) if isinstance(v, (bool, np.bool_))
-                                                                     else f"{float(v):.6g}"))
-                    w.writerow([sr.setting.label, g.preset, g.variant, j, *(f"{v:.4f}" for v in sr.refs[:, j]),
-                                *(f"{v:.4f}" for v in sr.starts[:, j]), *values])
+            w.writerows(run_rows(sr))
+    partial.replace(path)
+
+
+class RunsStream:
+    """``runs.csv`` written as the chunks arrive (in order of completion, each chunk's rows whole and
+    flushed): an interrupted sweep leaves a readable file of the runs it flew."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.fh = path.open("w", newline="", encoding="utf-8")
+        self.writer = csv.writer(self.fh)
+        self.writer.writerow(RUN_HEADER)
+        self.fh.flush()
+
+    def add(self, sr: SettingResult) -> None:
+        self.writer.writerows(run_rows(sr))
+        self.fh.flush()
+
+    def close(self) -> None:
+        self.fh.close()
 
 
 def write_summary_json(result: SweepResult, path: Path, extra: dict[str, Any] | None = None) -> None:

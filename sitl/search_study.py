@@ -14,8 +14,8 @@ with the search and without it (the reference stays put), so the table shows wha
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from typing import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable
 
 import numpy as np
 
@@ -77,6 +77,17 @@ class StudyResult:
     final_ref: np.ndarray       # (3, groups * M)
     groups: list[tuple[str, str, bool]]
     wall_s: float
+    outcome: Any = None         # the runner's Outcome (failures, missing runs)
+    start_ids: np.ndarray | None = None     # the study's index of each start (None: 0..M-1)
+
+    def csv_rows(self):
+        ids = np.arange(self.starts.shape[1]) if self.start_ids is None else self.start_ids
+        m = ids.size
+        for gi in range(len(self.groups)):      # a start may be missing: rows one start at a time
+            for j in range(m):
+                i = gi * m + j
+                yield from csv_rows([self.groups[gi]], self.starts[:, j:j + 1], [self.labels[j]],
+                                    self.success_t[i:i + 1], self.final_ref[:, i:i + 1], int(ids[j]))
 
 
 def _outline(setting: Setting, field_) -> tuple[dict, dict, float]:
@@ -137,21 +148,68 @@ def bad_starts(setting: Setting, p: StudyParams, rng: np.random.Generator) -> tu
     return np.array(pts).T, [CASES[c] for c in range(len(CASES)) for _ in got[c]]
 
 
-def run_search_study(setting: Setting, p: StudyParams = StudyParams(),
-                     progress: Callable[[float], None] | None = None,
-                     starts: tuple[np.ndarray, list[str]] | None = None,
-                     configurations=CONFIGURATIONS, fixed_reference: bool = True) -> StudyResult:
-    """Fly every configuration from every start with the search (and, if asked, without it).
+@dataclass
+class SearchJob:
+    """The study as one runner block (``sitl.runner``): every configuration from every start."""
 
-    ``starts``: (3, M) positions and their case names instead of the seeded draw.
-    """
-    import time
-    t0 = time.perf_counter()
-    rng = np.random.default_rng(p.seed)
-    starts, labels = bad_starts(setting, p, rng) if starts is None else starts
+    setting: Setting
+    p: StudyParams
+    starts: np.ndarray                  # (3, M)
+    labels: list[str]
+    groups: list[tuple[str, str, bool]]
+    files: dict[str, bytes] = field(default_factory=dict)    # shipped contents (``sitl.jobs``)
+
+    @property
+    def references(self) -> int:
+        return self.starts.shape[1]
+
+
+@dataclass
+class SearchPiece:
+    """What a chunk of starts gives, rows group by group as in its batch."""
+
+    success_t: np.ndarray               # (groups * k,)
+    final_ref: np.ndarray               # (3, groups * k)
+    reason: np.ndarray                  # (groups * k,) "", "stall" or "left"
+    wall_s: float
+    first: int = 0                      # the global index of its first start
+    starts: np.ndarray | None = None    # (3, k)
+    labels: list[str] = field(default_factory=list)
+    groups: list[tuple[str, str, bool]] = field(default_factory=list)
+
+
+CSV_HEADER = ("preset", "axes", "search", "case", "start", "start_x_m", "start_y_m", "start_z_m", "success_time_s",
+              "final_ref_x_m", "final_ref_y_m", "final_ref_z_m")
+
+
+def csv_rows(groups, starts: np.ndarray, labels: list[str], success_t: np.ndarray, final_ref: np.ndarray,
+             first: int = 0):
+    """One ``CSV_HEADER`` row per run, group by group (start indices from ``first``)."""
     m = starts.shape[1]
-    groups = [(preset, axes, search) for search in ((True, False) if fixed_reference else (True,))
-              for preset, axes in configurations]
+    for gi, (preset, axes, with_search) in enumerate(groups):
+        for j in range(m):
+            i = gi * m + j
+            yield [preset, axes, int(with_search), labels[j], first + j, *np.round(starts[:, j], 4),
+                   "" if not np.isfinite(success_t[i]) else round(float(success_t[i]), 2),
+                   *np.round(final_ref[:, i], 4)]
+
+
+def piece_rows(piece: SearchPiece):
+    return csv_rows(piece.groups, piece.starts, piece.labels, piece.success_t, piece.final_ref, piece.first)
+
+
+def fly_search(job: SearchJob, lo: int, hi: int, progress: Callable[[float], None] | None = None) -> SearchPiece:
+    """Starts lo..hi-1 of the study as one batch; the noise and the search's random directions are
+    keyed on the global start index (a start meets the same draws in every configuration)."""
+    import time
+
+    from .jobs import localise
+    t0 = time.perf_counter()
+    setting = localise(job.setting, job.files)
+    p = job.p
+    starts = job.starts[:, lo:hi]
+    m = starts.shape[1]
+    groups = job.groups
     n = m * len(groups)
     S = np.tile(starts, (1, len(groups)))
     searching = np.repeat([g[2] for g in groups], m)
@@ -159,11 +217,12 @@ def run_search_study(setting: Setting, p: StudyParams = StudyParams(),
     trim = hover_trim(setting.plant, setting.aero, field_.components(0.0, *S))
     heading = slice_for(setting.wind_cfg, field_)["axis_heading_rad"]
     params = replace(setting.aircraft.controller.search, seed=p.seed)
-    search = PositionSearch(params, S, np.full(n, heading), n)
+    search = PositionSearch(params, S, np.full(n, heading), n, row_keys=np.tile(np.arange(lo, hi), len(groups)))
     search.start(searching)
     flight = BatchFlight(setting.aircraft, setting.plant, setting.aero, field_, S.copy(), np.full(n, heading),
                          initial_state(trim, S), [g[0] for g in groups for _ in range(m)],
-                         [g[1] for g in groups for _ in range(m)], setting.sweep.sim, seed=p.seed, noise_streams=m)
+                         [g[1] for g in groups for _ in range(m)], setting.sweep.sim, seed=p.seed, noise_streams=m,
+                         noise_first=lo)
     period = setting.aircraft.controller.period_s
     search_every = search.ticks_per_update(setting.aircraft.controller.rate_hz)
     sample_every = max(int(round(1.0 / (SAMPLE_HZ * period))), 1)
@@ -192,9 +251,29 @@ def run_search_study(setting: Setting, p: StudyParams = StudyParams(),
                 success_t[ok] = tick.t
         counters["tick"] += 1
 
-    flight.run(p.duration_s, [observe], progress)
+    flight.run(p.duration_s, [observe], (lambda t: progress(t / p.duration_s)) if progress else None)
+    return SearchPiece(success_t, search.ref.copy(), flight.reason.astype(str), time.perf_counter() - t0, lo,
+                       starts, job.labels[lo:hi], groups)
+
+
+def join_search(job: SearchJob, pieces, wall_s: float) -> StudyResult | None:
+    """The chunks (in start order) as the study's result over the starts that flew (None: none did)."""
+    if not pieces:
+        return None
+    g = len(job.groups)
+    ids = np.concatenate([np.arange(lo, hi) for lo, hi, _ in pieces])
+
+    def cat(key: str) -> np.ndarray:
+        parts = [getattr(piece, key) for _, _, piece in pieces]
+        if parts[0].ndim == 2:
+            return np.concatenate([a.reshape(3, g, -1) for a in parts], axis=2).reshape(3, -1)
+        return np.concatenate([a.reshape(g, -1) for a in parts], axis=1).reshape(-1)
+
+    success_t, final_ref, reason = cat("success_t"), cat("final_ref"), cat("reason")
+    labels = [job.labels[i] for i in ids]
+    m = ids.size
     rows = []
-    for gi, (preset, axes, with_search) in enumerate(groups):
+    for gi, (preset, axes, with_search) in enumerate(job.groups):
         for case in CASES:
             idx = np.array([gi * m + j for j in range(m) if labels[j] == case], dtype=int)
             if idx.size == 0:
@@ -203,8 +282,38 @@ def run_search_study(setting: Setting, p: StudyParams = StudyParams(),
             ok = np.isfinite(st)
             rows.append(StudyRow(preset, axes, with_search, case, int(idx.size), int(ok.sum()),
                                  float(np.median(st[ok])) if ok.any() else float("nan"),
-                                 int((flight.reason[idx] == "left").sum()), int((flight.reason[idx] == "stall").sum())))
-    return StudyResult(rows, starts, labels, success_t, search.ref.copy(), groups, time.perf_counter() - t0)
+                                 int((reason[idx] == "left").sum()), int((reason[idx] == "stall").sum())))
+    return StudyResult(rows, job.starts[:, ids], labels, success_t, final_ref, job.groups, wall_s, start_ids=ids)
+
+
+def search_job(setting: Setting, p: StudyParams = StudyParams(), starts: tuple[np.ndarray, list[str]] | None = None,
+               configurations=CONFIGURATIONS, fixed_reference: bool = True) -> SearchJob:
+    """The study's job: seeded bad starts (or ``starts``: (3, M) positions and their case names)."""
+    from .jobs import shipped_files
+    rng = np.random.default_rng(p.seed)
+    positions, labels = bad_starts(setting, p, rng) if starts is None else starts
+    groups = [(preset, axes, search) for search in ((True, False) if fixed_reference else (True,))
+              for preset, axes in configurations]
+    return SearchJob(setting, p, positions, list(labels), groups, shipped_files(setting))
+
+
+def run_search_study(setting: Setting, p: StudyParams = StudyParams(), progress=None,
+                     starts: tuple[np.ndarray, list[str]] | None = None,
+                     configurations=CONFIGURATIONS, fixed_reference: bool = True, options=None,
+                     on_piece: Callable[[SearchPiece], None] | None = None) -> StudyResult:
+    """Fly every configuration from every start with the search (and, if asked, without it), through
+    the runner (``options``: a ``sitl.runner.RunOptions``, default in this process; ``progress`` the
+    runner's). Raises ConfigError if no start flew (the failures are in the message)."""
+    from .runner import Block, RunOptions, run
+    job = search_job(setting, p, starts, configurations, fixed_reference)
+    block = Block(fly_search, job, job.references, "search study", runs_per_reference=len(job.groups))
+    outcome = run([block], options or RunOptions(workers=1), progress=progress,
+                  on_piece=(lambda b, lo, hi, piece: on_piece(piece)) if on_piece else None)
+    result = join_search(job, outcome.pieces[0], outcome.wall_s)
+    if result is None:
+        raise ConfigError(["search study: no start flew: " + "; ".join(f.line() for f in outcome.failures[:3])])
+    result.outcome = outcome
+    return result
 
 
 def totals(result: StudyResult) -> list[StudyRow]:

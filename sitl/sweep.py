@@ -290,15 +290,20 @@ class SettingResult:
     axis_heading_rad: float
     wall_s: float
     run_logs: dict = field(default_factory=dict)   # (preset, variant, reference) -> recorded truth
+    reference_ids: np.ndarray | None = None        # the sweep's index of each reference (None: 0..M-1)
+
+    def reference_index(self, j: int) -> int:
+        return j if self.reference_ids is None else int(self.reference_ids[j])
 
 
 @dataclass
 class SweepResult:
     settings: list[SettingResult] = field(default_factory=list)
+    outcome: Any = None          # the runner's Outcome (failures, missing runs, chunks, wall time)
 
     @property
     def wall_s(self) -> float:
-        return sum(s.wall_s for s in self.settings)
+        return self.outcome.wall_s if self.outcome is not None else sum(s.wall_s for s in self.settings)
 
 
 def plan_groups(presets: list[str], variants: list[str], m: int) -> list[Group]:
@@ -379,15 +384,24 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
                          time.perf_counter() - t0, run_logs)
 
 
-def run_sweep(settings: list[Setting], progress: Callable[[int, float], None] | None = None) -> SweepResult:
-    """Fly every setting (``progress(setting_index, simulated_seconds)``)."""
+def sweep_jobs(settings: list[Setting]) -> list[Any]:
+    """One runner job per setting, all at the references and starts drawn in the first setting."""
+    from .jobs import SettingJob
     base = settings[0]
     rng = np.random.default_rng(base.sweep.seed)
     field_ = steady_wind(base.wind_cfg)
     refs = draw_references(base, field_, rng)
     starts = draw_starts(base, field_, refs, rng)
-    out = SweepResult()
-    for i, setting in enumerate(settings):
-        cb = (lambda t, i=i: progress(i, t)) if progress else None
-        out.settings.append(run_setting(setting, refs, starts, cb))
-    return out
+    return [SettingJob(setting, refs, starts) for setting in settings]
+
+
+def run_sweep(settings: list[Setting], options: Any = None, progress: Callable[[int, int, float], None] | None = None,
+              on_piece: Callable[[int, int, int, SettingResult], None] | None = None) -> SweepResult:
+    """Fly every setting through the runner (``sitl.runner``; ``options``: a ``RunOptions``,
+    default in this process); settings whose every reference failed are left out."""
+    from .jobs import join_setting
+    from .runner import RunOptions, run
+    jobs = sweep_jobs(settings)
+    outcome = run([job.block() for job in jobs], options or RunOptions(workers=1), on_piece, progress)
+    joined = [join_setting(job, pieces) for job, pieces in zip(jobs, outcome.pieces)]
+    return SweepResult([sr for sr in joined if sr is not None], outcome)

@@ -55,7 +55,7 @@ def _command(kind: str, path: str, tmp_path: Path, key: str | None = None) -> li
                                                                      "--local-port", "0"]
         return ["sitl", "--config", path, "--duration", "0", "--quiet", *ports]
     if kind == "scenarios":     # a sweep of one short run, if a file were wrongly accepted
-        return ["sweep", "--scenario", path, "--refs", "1", "--duration", "1", "--no-plots", "--out",
+        return ["sweep", "--scenario", path, "--refs", "1", "--duration", "1", "--no-plots", "--workers", "1", "--out",
                 str(tmp_path / "sweep")]
     out = ["--out", str(tmp_path / "map.png"), "--resolution", "0.5"]
     if kind == "plant":

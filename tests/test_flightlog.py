@@ -185,7 +185,7 @@ def test_sitl_truth_and_sweep_runs_log_in_the_same_format(tmp_path):
     truth = open_log(tmp_path / "truth.mcap")
     assert {"/truth/state", "/truth/pose"} <= set(truth.topics()) and len(truth.topic("/truth/state")) > 80
     assert main(["sweep", "--refs", "2", "--duration", "12", "--presets", "BASE,SAOS", "--log-refs", "1",
-                 "--out", str(tmp_path / "sw"), "--no-plots"]) == 0
+                 "--out", str(tmp_path / "sw"), "--no-plots", "--workers", "1"]) == 0
     runs = sorted(p.name for p in (tmp_path / "sw").glob("run-*.mcap"))
     assert runs == ["run-BASE-ref1.mcap", "run-SAOS-yz-ref1.mcap"]
     r = open_log(tmp_path / "sw" / runs[0])

@@ -53,7 +53,7 @@ def test_saos_sitl_search_writes_a_row_per_run_and_rejects_bad_input(tmp_path, c
 
     from saos_companion.cli import main
     out = tmp_path / "study.csv"
-    assert main(["sitl", "search", "--starts", "1", "--duration", "11", "--out", str(out)]) == 0
+    assert main(["sitl", "search", "--starts", "1", "--duration", "11", "--workers", "1", "--out", str(out)]) == 0
     rows = list(csv.DictReader(out.open()))
     assert len(rows) == 6 * 2                                # 3 configurations x with/without search x 2 places
     assert {r["case"] for r in rows} == {"too low", "too far downstream"}

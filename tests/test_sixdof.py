@@ -211,7 +211,7 @@ def test_sweep_cli_flies_the_6dof_plant_and_says_so(tmp_path, capsys):
     import json
     from saos_companion.cli import main
     assert main(["sweep", "--refs", "3", "--duration", "8", "--presets", "BASE,SAOS", "--plant-model", "sixdof",
-                 "--out", str(tmp_path), "--no-plots"]) == 0
+                 "--out", str(tmp_path), "--no-plots", "--workers", "1"]) == 0
     assert "6-DOF plant" in capsys.readouterr().out
     doc = json.loads((tmp_path / "summary.json").read_text())
     assert doc["settings"][0]["plant_model"] == "sixdof"
@@ -241,7 +241,7 @@ def test_the_6dof_map_is_the_point_mass_map_where_the_elevator_can_trim(capsys):
 def test_fidelity_study_runner_writes_every_plant_and_configuration(tmp_path, capsys):
     import csv
     from sitl.fidelity_study import main
-    assert main(["--refs", "2", "--duration", "3", "--cases", "0", "--out", str(tmp_path)]) == 0
+    assert main(["--refs", "2", "--duration", "3", "--cases", "0", "--workers", "1", "--out", str(tmp_path)]) == 0
     rows = list(csv.DictReader((tmp_path / "rows.csv").open()))
     assert {r["plant"] for r in rows} == {"point_mass", "sixdof"}
     assert len(rows) == 2 * 8 and all(r["runs"] == "2" for r in rows)

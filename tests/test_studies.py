@@ -44,7 +44,8 @@ def test_the_circling_study_lists_runs_and_reprints_its_cases(tmp_path, capsys):
     listed = capsys.readouterr().out
     assert all(case.name in listed and case.source[:20] in listed for case in cs.CASES)
     out = tmp_path / "study"
-    assert main(["study", "circling", "--cases", "1", "--refs", "2", "--duration", "12", "--out", str(out)]) == 0
+    assert main(["study", "circling", "--cases", "1", "--refs", "2", "--duration", "12", "--workers", "1",
+                 "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     rows = list(csv.DictReader((out / "rows.csv").open()))
     assert [r["case"] for r in rows] == [cs.CASES[1].name] and rows[0]["preset"] == "BASE"
@@ -76,7 +77,7 @@ def test_a_gain_map_cell_flies_exactly_like_a_sweep_configured_with_those_gains(
 def test_the_gain_map_command_writes_cells_and_heat_maps(tmp_path, capsys):
     out = tmp_path / "gains"
     assert main(["study", "gains", "--x-gains", "1,2", "--z-gains", "1", "--refs", "2", "--duration", "12",
-                 "--presets", "BASE", "--out", str(out)]) == 0
+                 "--presets", "BASE", "--workers", "1", "--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "cells.csv").open()))
     assert {(r["x_gain_per_s"], r["z_gain_per_s"]) for r in rows} == {("1", "1"), ("2", "1")}
     for r in rows:

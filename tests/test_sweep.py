@@ -26,7 +26,7 @@ SMALL = {"references": 5, "duration_s": 20.0}
 def test_reduced_sweep_writes_every_run_and_the_plots(tmp_path, capsys):
     out = tmp_path / "sw"
     code = main(["sweep", "--refs", "5", "--duration", "20", "--axes", "both", "--presets", "BASE,SAOS",
-                 "--out", str(out)])
+                 "--workers", "1", "--out", str(out)])
     assert code == 0
     printed = capsys.readouterr().out
     assert "conv. rate" in printed and "SAOS (xy)" in printed and "SAOS (yz)" in printed

@@ -1,8 +1,9 @@
 """The `saos` command line on a machine without the simulator: ``python tests/without_sitl.py run ...``.
 
-The simulator package ``sitl`` is made unimportable (an import of it raises ImportError) before the
-command line starts, so a flight-path command (``run``, ``preflight``, ``log``) that reached for it fails
-instead of passing because the checkout happens to hold it.
+The simulator package ``sitl`` and Dask (what the simulator's batch jobs run on: ``dask``,
+``distributed``) are made unimportable (an import of them raises ImportError) before the command line
+starts, so a flight-path command (``run``, ``preflight``, ``log``) that reached for them fails instead of
+passing because the checkout or the venv happens to hold them.
 """
 
 from __future__ import annotations
@@ -10,10 +11,15 @@ from __future__ import annotations
 import sys
 
 
+BLOCKED = ("sitl", "dask", "distributed")
+
+
 class _NoSimulator:
     def find_spec(self, name, path=None, target=None):
-        if name == "sitl" or name.startswith("sitl."):
-            raise ImportError(f"{name}: the simulator package is not installed on this machine")
+        root = name.split(".", 1)[0]
+        if root in BLOCKED:
+            what = "the simulator package" if root == "sitl" else "Dask"
+            raise ImportError(f"{name}: {what} is not installed on this machine")
         return None
 
 

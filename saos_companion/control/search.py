@@ -34,13 +34,19 @@ ANGLES = np.radians(np.arange(8) * 45.0)     # direction k in the (along-wind, u
 
 
 class PositionSearch:
-    def __init__(self, params: SearchParams, reference_ned, heading_rad, n: int | None = None):
+    def __init__(self, params: SearchParams, reference_ned, heading_rad, n: int | None = None,
+                 row_keys=None):
+        """``row_keys`` (batch): row i draws its random directions from a stream of its own, keyed on
+        the seed and ``row_keys[i]`` — rows with the same key meet the same directions, and a row's
+        draws do not depend on the other rows of the batch (a study split into chunks flies the same)."""
         self.p = params
         self.n = 1 if n is None else n
         ref = np.asarray(reference_ned, dtype=float).reshape(3, -1)
         self.initial = np.broadcast_to(ref, (3, self.n)).copy()
         self.heading = np.broadcast_to(np.asarray(heading_rad, dtype=float), (self.n,)).copy()
         self.rng = np.random.default_rng(params.seed)
+        self.row_rngs = (None if row_keys is None else
+                         [np.random.default_rng([params.seed, int(k)]) for k in np.asarray(row_keys).reshape(-1)])
         self.period_s = 1.0 / params.rate_hz
         self.reset()
 
@@ -149,7 +155,11 @@ class PositionSearch:
         improving = move & ~fresh & (J < self.prev_cost)
         worse = move & ~fresh & ~improving
         d = self.prev_dir.copy()
-        d[fresh] = self.rng.integers(0, 8, int(fresh.sum()))
+        if self.row_rngs is None:
+            d[fresh] = self.rng.integers(0, 8, int(fresh.sum()))
+        else:
+            for i in np.flatnonzero(fresh):
+                d[i] = self.row_rngs[i].integers(0, 8)
         d[worse] = (self.prev_dir[worse] + 4) % 8        # step back the way it came
         self.prev_cost = np.where(fresh | improving, J, self.prev_cost)
         self.prev_dir = np.where(fresh | improving, d, self.prev_dir)
