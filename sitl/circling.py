@@ -122,6 +122,22 @@ def _fit(t: np.ndarray, xs: list[np.ndarray], freq: np.ndarray, mask: np.ndarray
     return out
 
 
+def _periodogram(t: np.ndarray, freqs: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """|sum_k x_k e^(-2 pi i f t_k)|^2 + the same of z, (N, F), summed sample by sample: a matrix
+    product (BLAS) adds in an order that depends on how many rows it is given, and a run's answer must
+    not depend on the other runs of its batch (``sitl.runner`` splits sweeps into chunks)."""
+    arg = 2.0 * math.pi * t[:, None] * freqs[None, :]
+    cos, sin = np.cos(arg), np.sin(arg)
+    acc = [np.zeros((x.shape[0], freqs.size)) for _ in range(4)]
+    for k in range(t.size):
+        xk, zk = x[:, k:k + 1], z[:, k:k + 1]
+        acc[0] += xk * cos[k]
+        acc[1] += xk * sin[k]
+        acc[2] += zk * cos[k]
+        acc[3] += zk * sin[k]
+    return acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2] + acc[3] * acc[3]
+
+
 def _ellipse(fit_along, fit_up) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Semi-axes, tilt of the major axis [deg] and signed determinant of the 2x2 fundamental."""
     (a, b), (c, d) = fit_along, fit_up
@@ -156,8 +172,7 @@ def analyse(t: np.ndarray, along_m: np.ndarray, up_m: np.ndarray, valid: np.ndar
     # periodogram on a 4x oversampled grid between two cycles per span and the shortest period
     f_lo, f_hi = min_cycles / span, 1.0 / p.min_period_s
     freqs = np.arange(f_lo, f_hi + 1e-12, 0.25 / span)
-    basis = np.exp(-2j * math.pi * freqs[None, :] * t[:, None])       # (K, F)
-    power = np.abs(x @ basis) ** 2 + np.abs(z @ basis) ** 2
+    power = _periodogram(t, freqs, x, z)
     f0 = freqs[np.argmax(power, axis=1)]
     mask = valid.astype(float)
     (fa, fu) = _fit(t, [x, z], f0, mask)

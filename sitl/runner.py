@@ -71,6 +71,7 @@ class RunOptions:
     workers: int | None = None        # None: one per core (os.cpu_count()); 1: in this process
     scheduler: str | None = None      # an existing Dask scheduler's address; then workers is ignored
     chunk: int | None = None          # references per chunk; None: CHUNKS_PER_WORKER chunks per worker
+    connect_timeout_s: float = 10.0   # how long to try to reach ``scheduler``
 
     def check(self) -> None:
         if self.workers is not None and self.workers < 1:
@@ -277,16 +278,20 @@ class _Dask(_Collector):
         cluster = None
         if self.options.scheduler:
             try:
-                client = Client(self.options.scheduler, timeout="10s", set_as_default=False)
+                client = Client(self.options.scheduler, timeout=f"{self.options.connect_timeout_s}s",
+                                set_as_default=False)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise ConfigError([f"--scheduler {self.options.scheduler}: cannot connect: "
                                    f"{_error_line(exc)}"]) from None
         else:
             # Ctrl-C in a terminal reaches every process of the group: the embedded workers ignore it
-            # (this process cancels their tasks and stops them), started so and, if restarted, told so
+            # (this process cancels their tasks and stops them), started so and, if restarted, told so.
+            # The scheduler's HTTP endpoint on any free port (":0"), not 8787, which may be taken. Its
+            # processes log nothing: the runner reports every failure itself, and what they would say
+            # (heartbeats failing while the cluster stops under a running chunk) is noise to the user.
             with _sigint_ignored():
                 cluster = LocalCluster(n_workers=self.options.local_workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.ERROR)
+                                       dashboard_address=":0", silence_logs=logging.CRITICAL)
             client = Client(cluster, set_as_default=False)
             from .dask_worker import IgnoreInterrupts
             client.register_plugin(IgnoreInterrupts(), name="saos-ignore-sigint")

@@ -95,7 +95,14 @@ def rotation_from_zyx(roll: Any, pitch: Any, yaw: Any) -> np.ndarray:
 
 def ned_acceleration_from_imu(q: np.ndarray, specific_force_body: np.ndarray,
                               gravity_mps2: float) -> np.ndarray:
-    """Kinematic NED acceleration from an accelerometer's specific force: a = R f + g e_z."""
-    a = np.einsum("...ij,...j->...i", rotation_from_quat(q), specific_force_body)
+    """Kinematic NED acceleration from an accelerometer's specific force: a = R f + g e_z.
+
+    Written out rather than with einsum: einsum's kernels add the three products in an order that
+    depends on the arrays' strides and sizes, so a row of a batch would come out different in the last
+    bit depending on how many rows share the batch."""
+    r = rotation_from_quat(q)
+    f = np.asarray(specific_force_body, dtype=float)
+    fx, fy, fz = f[..., 0], f[..., 1], f[..., 2]
+    a = np.stack([r[..., i, 0] * fx + r[..., i, 1] * fy + r[..., i, 2] * fz for i in range(3)], axis=-1)
     a[..., 2] += gravity_mps2
     return a
