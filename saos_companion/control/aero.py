@@ -65,16 +65,25 @@ class PiecewiseCubic:
 
     def evaluate(self, x: Any, xp: Any = NUMPY) -> tuple[Any, Any]:
         """(y, dy/dx) at x."""
-        breaks, c3, c2, c1, c0 = self.lists if xp.name == "scalar" else (
-            self.breaks, self.c3, self.c2, self.c1, self.c0)
+        return self.evaluate_at(self.locate(x, xp), xp)
+
+    def locate(self, x: Any, xp: Any = NUMPY) -> tuple[Any, Any, Any]:
+        """Where x lies: (interval index, offset in it, inside the table) — shared by curves on the same
+        breaks (a polar's CL and CD: one table search per step instead of two)."""
+        breaks = self.lists[0] if xp.name == "scalar" else self.breaks
         lo, hi = breaks[0], breaks[-1]
         xc = xp.clip(x, lo, hi)
         i = xp.lookup(breaks, xc)
-        d = xc - xp.take(breaks, i)
+        return i, xc - xp.take(breaks, i), (x >= lo) & (x <= hi)
+
+    def evaluate_at(self, where: tuple[Any, Any, Any], xp: Any = NUMPY) -> tuple[Any, Any]:
+        """(y, dy/dx) at a place found by ``locate`` (of this curve or one on the same breaks)."""
+        _, c3, c2, c1, c0 = self.lists if xp.name == "scalar" else (
+            self.breaks, self.c3, self.c2, self.c1, self.c0)
+        i, d, inside = where
         a3, a2, a1 = xp.take(c3, i), xp.take(c2, i), xp.take(c1, i)
         y = ((a3 * d + a2) * d + a1) * d + xp.take(c0, i)
         dy = (3.0 * a3 * d + 2.0 * a2) * d + a1
-        inside = (x >= lo) & (x <= hi)
         return y, xp.where(inside, dy, 0.0)
 
 
@@ -85,6 +94,17 @@ class PolarModel:
     cl: PiecewiseCubic
     cd: PiecewiseCubic
     source: str
+
+    @functools.cached_property
+    def same_breaks(self) -> bool:
+        return np.array_equal(self.cl.breaks, self.cd.breaks)
+
+    def evaluate(self, x: Any, xp: Any = NUMPY) -> tuple[Any, Any, Any, Any]:
+        """(CL, dCL/dalpha, CD, dCD/dalpha) at x, with one table search where both share their breaks."""
+        where = self.cl.locate(x, xp)
+        cl, dcl = self.cl.evaluate_at(where, xp)
+        cd, dcd = self.cd.evaluate_at(where if self.same_breaks else self.cd.locate(x, xp), xp)
+        return cl, dcl, cd, dcd
 
 
 @dataclass(frozen=True)
@@ -111,6 +131,12 @@ class AeroModel:
         """(CD, dCD/dalpha) at alpha [rad]."""
         y, dy = self.polar.cd.evaluate(self._alpha_polar(alpha), xp)
         return self.cd_scale * y + self.cd_offset, (self.cd_scale / self.aoa_scale) * dy
+
+    def lift_and_drag(self, alpha: Any, xp: Any = NUMPY) -> tuple[Any, Any, Any, Any]:
+        """``lift`` and ``drag`` at once: (CL, dCL/dalpha, CD, dCD/dalpha)."""
+        y, dy, yd, dyd = self.polar.evaluate(self._alpha_polar(alpha), xp)
+        return (self.cl_scale * y + self.cl_offset, (self.cl_scale / self.aoa_scale) * dy,
+                self.cd_scale * yd + self.cd_offset, (self.cd_scale / self.aoa_scale) * dyd)
 
 
 def _read_polar_csv(path: Path, alpha_col: str, cl_col: str, cd_col: str) -> tuple[np.ndarray, ...]:

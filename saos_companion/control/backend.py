@@ -129,7 +129,7 @@ class NumpyBackend:
     @staticmethod
     def lookup(breaks: np.ndarray, x: np.ndarray) -> np.ndarray:
         i = np.searchsorted(breaks, x, side="right") - 1
-        return np.clip(i, 0, len(breaks) - 2)
+        return np.minimum(np.maximum(i, 0), len(breaks) - 2)     # np.clip costs several times more per call
 
     @staticmethod
     def take(table: np.ndarray, index: np.ndarray) -> np.ndarray:

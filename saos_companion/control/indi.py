@@ -289,8 +289,7 @@ class SaosController:
         alpha_model = xp.clip(xp.where(polar_lift, aoa_f, th_f), p.aoa_model_min_rad, p.aoa_model_max_rad)
         airspeed = xp.maximum(v_f, p.vane_min_airspeed_mps)
         qv2 = self.q_over_m * airspeed * airspeed
-        cl, dcl = self.aero.lift(alpha_model, xp)
-        _, dcd = self.aero.drag(alpha_model, xp)
+        cl, dcl, _, dcd = self.aero.lift_and_drag(alpha_model, xp)
         lift = xp.where(polar_lift, -qv2 * cl, -g * xp.cos(th_f))
         lift_slope = xp.where(polar_lift, -qv2 * dcl, -qv2 * self.config.aero.pitch_lift_slope_per_rad)
         drag_slope = xp.where(fl["drag_term"], -qv2 * dcd, 0.0)

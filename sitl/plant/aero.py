@@ -45,8 +45,7 @@ class PlantAero:
     def coefficients_and_lift_slope(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(CL, CD, dCL/dalpha [1/rad]) at alpha [rad]."""
         alpha_eff = self.alpha_zero_lift_rad + self.slope_ratio * (alpha - self.alpha_zero_lift_rad)
-        cl_2d, slope_2d = self.polar.cl.evaluate(alpha_eff)
-        cd_2d, _ = self.polar.cd.evaluate(alpha_eff)
+        cl_2d, slope_2d, cd_2d, _ = self.polar.evaluate(alpha_eff)
         cl = self.cl_factor * cl_2d
         return cl, cd_2d + self.induced_factor * cl * cl + self.parasite_cd, self.cl_factor * self.slope_ratio * slope_2d
 

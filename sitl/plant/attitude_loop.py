@@ -18,10 +18,13 @@ import math
 
 import numpy as np
 
+from saos_companion.control.backend import NUMPY
 from saos_companion.control.frames import quat_from_zxy, zyx_from_quat
 
 from .config import AttitudeLoopParams, InnerLoopParams
 from .point_mass import GRAVITY_MPS2
+
+clip = NUMPY.clip        # np.clip costs several times more per call (the batch calls it every step)
 
 COORDINATION_BANK_LIMIT_RAD = math.radians(80.0)   # PX4 fw_yaw_controller's bound on tan(phi)
 
@@ -45,16 +48,16 @@ class AttitudeLoop:
         p, lim = self.p, self.limits
         w, x, y, z = quat_from_zxy(roll_cmd, pitch_cmd, yaw_cmd)
         roll_sp, pitch_sp, yaw_sp = zyx_from_quat(w, x, y, z)
-        roll_sp = np.clip(roll_sp, -lim.max_bank_rad, lim.max_bank_rad)
-        pitch_sp = np.clip(pitch_sp, lim.pitch_min_rad, lim.pitch_max_rad)
+        roll_sp = clip(roll_sp, -lim.max_bank_rad, lim.max_bank_rad)
+        pitch_sp = clip(pitch_sp, lim.pitch_min_rad, lim.pitch_max_rad)
         roll, pitch, yaw = attitude_zyx
         roll_dot = (roll_sp - roll) / p.roll_time_constant_s
         pitch_dot = (pitch_sp - pitch) / p.pitch_time_constant_s
         if p.yaw_mode == "coordinated":
             # PX4 fw_yaw_controller: the roll used is bounded by 80 deg and by the roll setpoint's magnitude
-            bank = np.clip(roll, -COORDINATION_BANK_LIMIT_RAD, COORDINATION_BANK_LIMIT_RAD)
-            bank = np.clip(bank, -np.abs(roll_sp), np.abs(roll_sp))
-            yaw_dot = GRAVITY_MPS2 * np.tan(bank) * np.cos(pitch) / np.clip(airspeed, *p.airspeed_scale_range_mps)
+            bank = clip(roll, -COORDINATION_BANK_LIMIT_RAD, COORDINATION_BANK_LIMIT_RAD)
+            bank = clip(bank, -np.abs(roll_sp), np.abs(roll_sp))
+            yaw_dot = GRAVITY_MPS2 * np.tan(bank) * np.cos(pitch) / clip(airspeed, *p.airspeed_scale_range_mps)
         elif p.yaw_mode == "heading_hold":
             target = yaw_sp if heading_offset is None else yaw_sp + heading_offset
             yaw_dot = wrap_pi(target - yaw) / p.heading_time_constant_s
@@ -65,24 +68,24 @@ class AttitudeLoop:
         rates = np.stack([roll_dot - sp * yaw_dot,
                           cr * pitch_dot + cp * sr * yaw_dot,
                           -sr * pitch_dot + cr * cp * yaw_dot])
-        return np.clip(rates, -self.rate_max, self.rate_max)
+        return clip(rates, -self.rate_max, self.rate_max)
 
     def surfaces(self, rate_sp: np.ndarray, body_rates: np.ndarray, airspeed: np.ndarray, dt: float,
                  active=None) -> np.ndarray:
         """Normalised aileron, elevator, rudder commands (3, N) in [-1, 1] (+: right roll, nose up, nose right)."""
         lo, hi = self.p.airspeed_scale_range_mps
-        scale = self.p.airspeed_trim_mps / np.clip(airspeed, lo, hi)
+        scale = self.p.airspeed_trim_mps / clip(airspeed, lo, hi)
         error = rate_sp - body_rates
         kp, ki, kff = self.gains[:, 0:1], self.gains[:, 1:2], self.gains[:, 2:3]
         unclipped = kff * rate_sp * scale + (kp * error + self.integral) * scale * scale + self.trim
-        u = np.clip(unclipped, -1.0, 1.0)
+        u = clip(unclipped, -1.0, 1.0)
         # integrate unless the output is already saturated in the direction the error pushes
         pushing_out = ((unclipped >= 1.0) & (error > 0.0)) | ((unclipped <= -1.0) & (error < 0.0))
-        grown = np.clip(self.integral + ki * error * dt, -self.imax, self.imax)
+        grown = clip(self.integral + ki * error * dt, -self.imax, self.imax)
         keep = pushing_out if active is None else pushing_out | ~active
         if self.p.yaw_mode == "rudder_mix":     # no yaw loop: the rudder only follows the aileron
             keep = keep.copy()
             keep[2] = True
-            u[2] = np.clip(self.p.rudder_mix * u[0] + self.trim[2], -1.0, 1.0)
+            u[2] = clip(self.p.rudder_mix * u[0] + self.trim[2], -1.0, 1.0)
         self.integral = np.where(keep, self.integral, grown)
         return u

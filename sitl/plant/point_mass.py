@@ -18,8 +18,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from saos_companion.control.backend import NUMPY
+
 from .aero import PlantAero
 from .config import PlantConfig, PropulsionParams
+
+clip = NUMPY.clip        # np.clip costs several times more per call (the batch calls it every step)
 
 GRAVITY_MPS2 = 9.80665
 
@@ -95,7 +99,7 @@ def propeller_drag(prop: PropulsionParams, prop_coeff: float, speed2, thrust_n):
     """The windmilling or stopped propeller's drag per unit mass (``prop_coeff`` x V^2), fading out
     linearly until the throttle reaches ``propeller_drag_fade_throttle``."""
     throttle = thrust_n / prop.thrust_max_n
-    return prop_coeff * speed2 * np.clip(1.0 - throttle / prop.propeller_drag_fade_throttle, 0.0, 1.0)
+    return prop_coeff * speed2 * clip(1.0 - throttle / prop.propeller_drag_fade_throttle, 0.0, 1.0)
 
 
 def fill_translational(out: Outputs, axes: Axes, va, inv_speed, qv2, cl, cd, cy, prop_drag, thrust) -> Outputs:
@@ -151,7 +155,7 @@ class PointMassPlant:
         v = yb[0] * van + yb[1] * vae + yb[2] * vad
         w = zb[0] * van + zb[1] * vae + zb[2] * vad
         alpha = np.arctan2(w, u)
-        beta = np.arcsin(np.clip(v * inv_speed, -1.0, 1.0))
+        beta = np.arcsin(clip(v * inv_speed, -1.0, 1.0))
         cl, cd = self.aero.coefficients(alpha)
         out = fill_translational(self.outputs, ax_b, (van, vae, vad), inv_speed, self.q_coeff * speed2, cl, cd,
                                  self.aero.side_force_per_rad * beta,
@@ -169,8 +173,8 @@ class PointMassPlant:
             yaw_cmd = yaw_cmd + heading_error
         out = self.accelerations(s, wind)
         il = self.cfg.inner_loop
-        roll_cmd = np.clip(roll_cmd, -il.max_bank_rad, il.max_bank_rad)
-        pitch_cmd = np.clip(pitch_cmd, il.pitch_min_rad, il.pitch_max_rad)
+        roll_cmd = clip(roll_cmd, -il.max_bank_rad, il.max_bank_rad)
+        pitch_cmd = clip(pitch_cmd, il.pitch_min_rad, il.pitch_max_rad)
         new = {}
         new["vx"], new["vy"], new["vz"] = s.vx + out.ax * dt, s.vy + out.ay * dt, s.vz + out.az * dt
         new["x"], new["y"], new["z"] = s.x + new["vx"] * dt, s.y + new["vy"] * dt, s.z + new["vz"] * dt
@@ -184,11 +188,9 @@ class PointMassPlant:
             new[rate] = r + acc * dt
             new[angle] = a + new[rate] * dt
         lag = 1.0 - math.exp(-dt / self.cfg.propulsion.motor_time_constant_s)
-        target = np.clip(throttle_cmd, 0.0, 1.0) * self.cfg.propulsion.thrust_max_n
+        target = clip(throttle_cmd, 0.0, 1.0) * self.cfg.propulsion.thrust_max_n
         new["thrust_n"] = s.thrust_n + lag * (target - s.thrust_n)
+        everyone = active is None or bool(active.all())      # (no selection to make: most steps of a sweep)
         for name, value in new.items():
-            if active is None:
-                setattr(s, name, value)
-            else:
-                setattr(s, name, np.where(active, value, getattr(s, name)))
+            setattr(s, name, value if everyone else np.where(active, value, getattr(s, name)))
         return out

@@ -26,6 +26,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from saos_companion.control.backend import NUMPY
 from saos_companion.control.frames import quat_from_zxy, zxy_from_quat, zyx_from_quat
 
 from .aero import PlantAero
@@ -33,6 +34,8 @@ from .attitude_loop import AttitudeLoop
 from .config import PlantConfig, SixDofParams
 from .point_mass import (GRAVITY_MPS2, Axes, Outputs, PlantState, fill_translational, force_coefficients,
                          propeller_drag)
+
+clip = NUMPY.clip        # np.clip costs several times more per call (the batch calls it every step)
 
 MIN_RATE_SPEED_MPS = 1.0      # the dimensionless rates p b/2V... are taken at no less than this airspeed
 
@@ -119,7 +122,7 @@ class SixDofPlant:
         """Surfaces and the autopilot's trims set for the current state in ``wind`` (a trimmed aircraft)."""
         s = self.state
         flow = self._flow(s, wind)
-        s.elevator = np.clip(elevator_trim(self.d, flow.alpha), -self.throw[1], self.throw[1])
+        s.elevator = clip(elevator_trim(self.d, flow.alpha), -self.throw[1], self.throw[1])
         s.aileron = np.zeros_like(s.x)
         s.rudder = np.zeros_like(s.x)
         self.autopilot.trim[1] = -s.elevator / self.throw[1]
@@ -142,7 +145,7 @@ class SixDofPlant:
         w = rot[0][2] * van + rot[1][2] * vae + rot[2][2] * vad
         speed = np.sqrt(u * u + v * v + w * w)
         alpha = np.arctan2(w, u)
-        beta = np.arcsin(np.clip(v / np.maximum(speed, 1e-6), -1.0, 1.0))
+        beta = np.arcsin(clip(v / np.maximum(speed, 1e-6), -1.0, 1.0))
         return _Flow(rot, (van, vae, vad), speed, alpha, beta)
 
     def accelerations(self, s: SixDofState, wind) -> Outputs:
@@ -168,7 +171,7 @@ class SixDofPlant:
                                  s.thrust_n / self.mass)
         out.airspeed_mps, out.aoa_rad, out.sideslip_rad = speed, alpha, beta
         # moments: dimensionless in stability axes, then body axes
-        damping_scale = np.clip(lift_slope / self.reference_slope, -0.5, 1.0)   # roll damping collapses at stall
+        damping_scale = clip(lift_slope / self.reference_slope, -0.5, 1.0)   # roll damping collapses at stall
         cl_roll = (d.Cl_beta * beta + d.Cl_p * damping_scale * p_s * b2v + (d.Cl_r_0 + d.Cl_r_per_CL * cl_polar)
                    * r_s * b2v + d.Cl_da * s.aileron + d.Cl_dr * s.rudder)
         cn_yaw = (d.Cn_beta * beta + d.Cn_p_per_CL * cl_polar * p_s * b2v + d.Cn_r * r_s * b2v
@@ -205,7 +208,7 @@ class SixDofPlant:
         current = np.stack([s.aileron, s.elevator, s.rudder])
         lag = 1.0 - math.exp(-dt / self.d.servo_time_constant_s)
         slew = self.d.servo_rate_limit_radps * dt
-        surfaces = current + np.clip(lag * (target - current), -slew, slew)
+        surfaces = current + clip(lag * (target - current), -slew, slew)
 
         new = {}
         new["vx"], new["vy"], new["vz"] = s.vx + out.ax * dt, s.vy + out.ay * dt, s.vz + out.az * dt
@@ -222,7 +225,7 @@ class SixDofPlant:
         new["roll_rate"], new["pitch_rate"], new["yaw_rate"] = p, q, r
         new["aileron"], new["elevator"], new["rudder"] = surfaces[0], surfaces[1], surfaces[2]
         motor = 1.0 - math.exp(-dt / self.cfg.propulsion.motor_time_constant_s)
-        thrust_target = np.clip(throttle_cmd, 0.0, 1.0) * self.cfg.propulsion.thrust_max_n
+        thrust_target = clip(throttle_cmd, 0.0, 1.0) * self.cfg.propulsion.thrust_max_n
         new["thrust_n"] = s.thrust_n + motor * (thrust_target - s.thrust_n)
         for name, value in new.items():
             setattr(s, name, value if active is None else np.where(active, value, getattr(s, name)))

@@ -25,7 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+from saos_companion.control.backend import NUMPY
 from saos_companion.params import ConfigError, param
+
+clip = NUMPY.clip        # np.clip costs several times more per call (the batch calls it every step)
 
 AXIS_CHOICES = ("x", "-x", "y", "-y", "z", "-z")
 
@@ -223,7 +226,7 @@ class _Axis:
             q = (c - self.start) * self.inv_step
             i = np.fmax(np.fmin(np.floor(q), self.n - 2), 0.0).astype(np.intp)   # fmin/fmax drop NaN
             return i, q - i, ok
-        i = np.clip(np.searchsorted(self.values, c, side="right") - 1, 0, self.n - 2)
+        i = clip(np.searchsorted(self.values, c, side="right") - 1, 0, self.n - 2)
         return i, (c - self.values[i]) * self.inv_steps[i], ok
 
 

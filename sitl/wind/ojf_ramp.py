@@ -29,7 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import erf
 
+from saos_companion.control.backend import NUMPY
 from saos_companion.params import param
+
+clip = NUMPY.clip        # np.clip costs several times more per call (the batch calls it every step)
 
 DEG = math.pi / 180.0
 
@@ -101,7 +104,7 @@ class OjfRampWind:
 
     def surface_height(self, s):
         """Height of the ramp surface (0 before the foot, the top-edge height behind it)."""
-        return np.clip((np.asarray(s) - self.s_foot) * self.slope, 0.0, self.h_ramp)
+        return clip((np.asarray(s) - self.s_foot) * self.slope, 0.0, self.h_ramp)
 
     def _wake(self, s, h):
         return (s > self.s_top) & (h < self.h_ramp + self.p.wake_slope * (s - self.s_top))
@@ -109,7 +112,7 @@ class OjfRampWind:
     def _envelope(self, s, lateral, h):
         p = self.p
         delta = p.shear_layer_initial_m + np.maximum(s, 0.0) / p.shear_layer_spreading
-        rise = p.jet_top_deflection * self.h_ramp * np.clip((s - self.s_foot) / (self.s_top - self.s_foot), 0, 1)
+        rise = p.jet_top_deflection * self.h_ramp * clip((s - self.s_foot) / (self.s_top - self.s_foot), 0, 1)
         top = p.jet_bottom_m + p.jet_height_m + rise
         side = 0.5 * (1.0 + erf((0.5 * p.jet_width_m - np.abs(lateral)) / delta))
         upper = 0.5 * (1.0 + erf((top - h) / delta))
