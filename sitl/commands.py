@@ -187,7 +187,8 @@ def chunk_progress(out: Console, what: str):
 
 def report_outcome(outcome, out: Console) -> bool:
     """Where it flew and what failed (one plain line per failing reference); True if runs are missing."""
-    out.print(f"flown in {outcome.wall_s:.1f} s wall: {outcome.chunks} chunk(s) {outcome.where}")
+    start = f" (of which {outcome.startup_s:.1f} s starting the cluster)" if outcome.startup_s else ""
+    out.print(f"flown in {outcome.wall_s:.1f} s wall{start}: {outcome.chunks} chunk(s) {outcome.where}")
     for failure in outcome.failures:
         print(failure.line(), file=sys.stderr)
     if outcome.missing_runs:

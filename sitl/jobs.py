@@ -135,4 +135,4 @@ def join_setting(job: SettingJob, pieces: Sequence[tuple[int, int, SettingResult
         run_logs.update(p.run_logs)
     return SettingResult(job.setting, job.refs[:, ids], job.starts[:, ids], job.plan(ids.size), metrics,
                          first.trajectory_t, trajectory, first.axis_heading_rad, sum(p.wall_s for _, _, p in pieces),
-                         run_logs, reference_ids=ids)
+                         run_logs, reference_ids=ids, cpu_s=sum(p.cpu_s for _, _, p in pieces))

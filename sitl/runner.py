@@ -114,6 +114,7 @@ class Outcome:
     workers: int = 1
     where: str = "in this process"
     wall_s: float = 0.0
+    startup_s: float = 0.0         # of wall_s: starting or reaching the cluster, until its workers answered
 
     def complete(self, block: int) -> bool:
         return not any(f.block == block for f in self.failures)
@@ -316,7 +317,9 @@ class _Dask(_Collector):
 
     def run(self) -> Outcome:
         from distributed import as_completed
+        t0 = time.perf_counter()
         client, cluster = self._connect()
+        self.outcome.startup_s = time.perf_counter() - t0
         try:
             workers = sum(client.nthreads().values())
             self.outcome.workers = workers

@@ -291,6 +291,7 @@ class SettingResult:
     wall_s: float
     run_logs: dict = field(default_factory=dict)   # (preset, variant, reference) -> recorded truth
     reference_ids: np.ndarray | None = None        # the sweep's index of each reference (None: 0..M-1)
+    cpu_s: float = 0.0                             # CPU time of the flight's thread (wall_s less waiting)
 
     def reference_index(self, j: int) -> int:
         return j if self.reference_ids is None else int(self.reference_ids[j])
@@ -375,13 +376,13 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
             traj.append(np.stack([s.x, s.y, s.z]).astype(np.float32))
         ticks[0] += 1
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     flight.run(sw.duration_s, [observe, *(lambda tick, probe=probe: probe(tick, flight) for probe in probes)],
                progress, timings)
     result = metrics.finish(sw.duration_s)
     trajectory = np.array(traj) if traj else np.zeros((0, 3, n), dtype=np.float32)
     return SettingResult(setting, refs, starts, groups, result, np.array(traj_t), trajectory, heading,
-                         time.perf_counter() - t0, run_logs)
+                         time.perf_counter() - t0, run_logs, cpu_s=time.thread_time() - c0)
 
 
 def sweep_jobs(settings: list[Setting]) -> list[Any]:
