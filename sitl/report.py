@@ -235,7 +235,8 @@ def plot_trajectories(sr: SettingResult, fmap, path: Path) -> str:
 def plot_circling(sr: SettingResult, fmap, path: Path, most: int = 12, panels: int = 4) -> int:
     """The circling runs' paths over the last analysis span on the excess-updraft map (the paper's
     Fig. 7 view): one panel per configuration that circles differently (a configuration whose circles
-    are another's, run for run, is named in that panel's title); returns how many paths were drawn."""
+    are another's, run for run within 1 cm, is named in that panel's title); returns how many paths
+    were drawn."""
     from .feasibility import draw_excess
     plt = _plt()
     m = sr.metrics
@@ -250,8 +251,8 @@ def plot_circling(sr: SettingResult, fmap, path: Path, most: int = 12, panels: i
             continue
         path_g = sr.trajectory[:, :, g.rows] if sr.trajectory.size else None
         for labels, other, other_circ in shown:
-            same = np.array_equal(circ, other_circ) and (path_g is None or np.array_equal(
-                path_g, sr.trajectory[:, :, other.rows]))
+            same = np.array_equal(circ, other_circ) and (path_g is None or np.allclose(
+                path_g, sr.trajectory[:, :, other.rows], atol=0.01))     # the same circles within 1 cm
             if same:
                 labels.append(group_label(g.preset, g.variant))
                 break
