@@ -90,8 +90,8 @@ def run_gain_map(setting, x_gains, z_gains, progress: Callable[[float], None] | 
         n = max(int(cls.size), 1)
         keep = ~m["diverged"][sl]
         circ = circling_row(m, sl)
-        with np.errstate(all="ignore"):
-            thr = float(np.nanmean(m["mean_throttle"][sl][keep])) if keep.any() else math.nan
+        thr_runs = m["mean_throttle"][sl][keep]
+        thr = float(np.nanmean(thr_runs)) if np.isfinite(thr_runs).any() else math.nan
         cells.append({"preset": g.preset, "variant": g.variant, "x_gain_per_s": g.position_gain_per_s[0],
                       "z_gain_per_s": g.position_gain_per_s[2], "runs": int(cls.size),
                       **{f"{c}_pct": 100.0 * float((cls == c).sum()) / n for c in SHARES},
