@@ -61,6 +61,8 @@ class AeroParams:
     cl_offset: float = param(0.0, "lift offset o_CL", min=-2.0, max=2.0)
     cd_scale: float = param(0.6, "drag scale s_CD: CD = s_CD * CD_polar + o_CD", min=0.0, max=10.0)
     cd_offset: float = param(0.0, "drag offset o_CD (parasite drag of the airframe)", min=-1.0, max=1.0)
+    induced_drag_factor: float = param(0.0, "induced drag k_i: CD += k_i CL^2 (1 / (pi e AR) for a finite wing; "
+                                       "0: the polar is the whole aircraft's)", min=0.0, max=1.0)
     pitch_lift_slope_per_rad: float = param(
         5.0, "BASE model: lift slope dCL/dtheta with pitch standing in for AoA", "1/rad",
         min=0.0, max=20.0)

@@ -93,13 +93,16 @@ CASES: list[Case] = [
          {"sim.plant_model": "sixdof"}),
     Case("ramp foot 2.0 m from the outlet", {"wind.ojf_ramp.ramp_foot_m": 2.0},
          "no source (the facility drawing is not public): room for the jet core ahead of the ramp"),
-    Case("controller polar fitted to the plant", {"aircraft.aero.aoa_scale": 1.39, "aircraft.aero.cl_scale": 0.9,
-                                                  "aircraft.aero.cl_offset": 0.0},
-         "paper §III-C: the spline fitted to the aircraft flown (BASE does not use it; the AoA presets do)"),
+    Case("the original's polar scales", {"aircraft.aero.aoa_scale": 0.9, "aircraft.aero.aoa_offset_deg": 0.0,
+                                         "aircraft.aero.cl_scale": 0.6, "aircraft.aero.cl_offset": 0.1,
+                                         "aircraft.aero.cd_scale": 0.6, "aircraft.aero.cd_offset": 0.0,
+                                         "aircraft.aero.induced_drag_factor": 0.0},
+         "SPLINE_AOA_SCALE 0.9, SPLINE_CL_SCALE 0.6, SPLINE_CL_OFFSET 0.1, SPLINE_CD_SCALE 0.6 of the Eclipson's "
+         "OJF airframe, meant for the original's own spline (BASE does not use the polar; the AoA presets do)"),
     Case("starts at the reference", {}, "paper §VI-A: the MAV was positioned at the reference before the "
          "controllers were compared", {"initial": "trim"}),
     Case("the circling scenario", {}, "configs/scenarios/circling.yaml: the measured speed, references in the "
-         "feasible band, starts at the reference, the propeller's thrust, the fitted polar", scenario="circling"),
+         "feasible band, starts at the reference, the propeller's thrust", scenario="circling"),
 ]
 
 COLUMNS = ("case", "preset", "variant", "runs", "converged_pct", "diverged_pct", "circling_pct", "circled_pct",

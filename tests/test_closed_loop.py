@@ -77,10 +77,22 @@ def _scalar():
     return SCALAR
 
 
+def plant_wing():
+    """This plant's own lift and drag: the NACA 1410 section with the original's Eclipson scales
+    (SPLINE_AOA_SCALE 0.9, SPLINE_CL_SCALE 0.6 with offset 0.1, SPLINE_CD_SCALE 0.6) — fixed here, so
+    that the flights do not move when the aircraft file's model is refitted."""
+    import dataclasses
+
+    from saos_companion.control.aero import aero_model
+    a = load_aircraft_config("eclipson_c").aero
+    return aero_model(dataclasses.replace(a, aoa_scale=0.9, aoa_offset_rad=0.0, cl_scale=0.6, cl_offset=0.1,
+                                          cd_scale=0.6, cd_offset=0.0, induced_drag_factor=0.0))
+
+
 def zero_throttle_trim(updraft0: float, gradient: float) -> tuple[float, float]:
     """(x, theta) where the plant hovers with zero throttle and wings level (independent solve)."""
     cfg = load_aircraft_config("eclipson_c")
-    aero = SaosController(cfg).aero
+    aero = plant_wing()
 
     def residual(unknowns):
         x, theta = unknowns
@@ -107,7 +119,8 @@ def fly(preset: str, updraft0: float, gradient: float, seconds: float = 40.0, ax
     dt = 1.0 / PLANT_RATE_HZ
     cmd_att, cmd_thr = (0.0, 0.0), 0.1
     log = []
-    alpha, speed = plant.step(ctrl.aero, cmd_att, cmd_thr, dt)
+    wing = plant_wing()
+    alpha, speed = plant.step(wing, cmd_att, cmd_thr, dt)
     for k in range(int(seconds * PLANT_RATE_HZ)):
         if k % ratio == 0:
             q = quat_from_zxy(plant.att[0], plant.att[1], 0.0, xp=_scalar())
@@ -116,7 +129,7 @@ def fly(preset: str, updraft0: float, gradient: float, seconds: float = 40.0, ax
             assert out.valid
             cmd_att, cmd_thr = (out.roll_rad, out.pitch_rad), out.throttle
             log.append((k * dt, *plant.p, out.throttle, out.record.mode, alpha))
-        alpha, speed = plant.step(ctrl.aero, cmd_att, cmd_thr, dt)
+        alpha, speed = plant.step(wing, cmd_att, cmd_thr, dt)
     return np.array(log)
 
 

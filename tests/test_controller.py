@@ -133,7 +133,7 @@ def test_anchor_thrust_bounds_are_in_motor_units():
 
 
 def test_anchor_active_set_only_changes_the_solver():
-    inp = hover_input(accel_down=-3.0, aoa=0.2)
+    inp = hover_input(accel_down=-3.0, aoa=0.26)     # beyond the AoA limit: a bound binds
     clean = SaosController(CFG)
     anchor = SaosController(with_research(anchor_active_set=True))
     for c in (clean, anchor):

@@ -84,20 +84,3 @@ def test_the_gain_map_command_writes_cells_and_heat_maps(tmp_path, capsys):
     assert (out / "gains_base.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["study", "gains", "--x-gains", "1,-2"]) == 2
     assert "(0, 20]" in capsys.readouterr().err
-
-
-def test_the_circling_scenarios_controller_polar_is_the_plants_wing():
-    """The scenario fits the controller's lift model to the simulated wing, as the paper fitted it to the
-    real one: within 0.04 in CL from -4 to 16 deg, stall included (the bundled model stalls at 9 deg)."""
-    import math
-
-    from saos_companion.control.aero import aero_model
-    from saos_companion.control.backend import NUMPY
-    sc = load_scenario("circling")
-    s = resolve_settings(load_sweep_params(sc.sweep), [], sc.sweep, fixed=sc.fixed)[0]
-    alpha = np.radians(np.arange(-4.0, 16.01, 0.5))
-    plant_cl, _ = s.aero.coefficients(alpha)
-    model_cl, _ = aero_model(s.aircraft.aero).lift(alpha, NUMPY)
-    assert np.max(np.abs(model_cl - plant_cl)) < 0.04
-    bundled_cl, _ = aero_model(resolve_settings(load_sweep_params({}), [])[0].aircraft.aero).lift(alpha, NUMPY)
-    assert math.degrees(alpha[np.argmax(bundled_cl)]) < 10.0 < math.degrees(alpha[np.argmax(model_cl)])

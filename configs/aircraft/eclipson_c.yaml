@@ -13,14 +13,17 @@ airframe:
   thrust_max_specific_mps2: 24.0  # G1_THRUST 2.5e-3 m/s^2 per motor unit x 9600 units
   motor_bandwidth_radps: 23.57    # ACT_FREQ of the motor
 
-aero:
+aero:                             # the lift/drag model, fitted to the simulated wing (configs/plant/eclipson_c.yaml):
+                                  # the same NACA 1410 section at the lifting-line angle, CLmax factor and induced
+                                  # drag (docs/controller.md "The polar"); fit it to flight data for a real aircraft
   polar: naca1410                 # bundled NACA 1410 section polar (NeuralFoil, Re 150k)
-  aoa_scale: 0.9                  # SPLINE_AOA_SCALE
-  aoa_offset_deg: 0.0
-  cl_scale: 0.6                   # SPLINE_CL_SCALE
-  cl_offset: 0.1                  # SPLINE_CL_OFFSET (Eclipson)
-  cd_scale: 0.6                   # SPLINE_CD_SCALE
-  cd_offset: 0.0
+  aoa_scale: 1.391                # 1 / r, r = 1 / (1 + a0 / (pi e AR)) the finite wing's lift-slope ratio
+  aoa_offset_deg: 0.23            # -alpha_L0 (1 - r): the zero-lift angle stays the section's
+  cl_scale: 0.9                   # the plant's section-to-wing CLmax factor
+  cl_offset: 0.0
+  cd_scale: 1.0                   # section drag at the same angle ...
+  cd_offset: 0.03                 # ... plus the airframe's parasite drag ...
+  induced_drag_factor: 0.0557     # ... plus CL^2 / (pi e AR), e = 0.85
   pitch_lift_slope_per_rad: 5.0   # BASE model: LIFTD_ASQ 0.5515 / Q 0.1103
 
 controller:

@@ -11,14 +11,17 @@ airframe:
   thrust_max_specific_mps2: 38.4  # G1_THRUST 4.0e-3 m/s^2 per motor unit x 9600 units
   motor_bandwidth_radps: 23.57
 
-aero:
-  polar: naca1410
-  aoa_scale: 0.9
-  aoa_offset_deg: 0.0
-  cl_scale: 0.6
-  cl_offset: 0.2                  # SPLINE_CL_OFFSET (Seal)
-  cd_scale: 0.6
-  cd_offset: 0.0
+aero:                             # the lift/drag model, fitted to the simulated wing (configs/plant/seal_g1500.yaml):
+                                  # the same NACA 1410 section at the lifting-line angle, CLmax factor and induced
+                                  # drag (docs/controller.md "The polar"); fit it to flight data for a real aircraft
+  polar: naca1410                 # bundled NACA 1410 section polar (NeuralFoil, Re 150k)
+  aoa_scale: 1.300                # 1 / r, r = 1 / (1 + a0 / (pi e AR)) the finite wing's lift-slope ratio
+  aoa_offset_deg: 0.19            # -alpha_L0 (1 - r): the zero-lift angle stays the section's
+  cl_scale: 0.9                   # the plant's section-to-wing CLmax factor
+  cl_offset: 0.0
+  cd_scale: 1.0                   # section drag at the same angle ...
+  cd_offset: 0.03                 # ... plus the airframe's parasite drag ...
+  induced_drag_factor: 0.0427     # ... plus CL^2 / (pi e AR), e = 0.85
   pitch_lift_slope_per_rad: 2.225 # BASE model: LIFTD_ASQ 0.35 / Q 0.1573
 
 controller:

@@ -3,9 +3,8 @@
 description: >
   The paper's flight procedure for circling in the simulator: the Eclipson at the tunnel speed
   measured in its flights, references preset in the zero-throttle feasible band, the aircraft
-  positioned at the reference, a propeller of the aircraft's class instead of the original's
-  inner-loop thrust effectiveness, and the controller's lift model fitted to the simulated wing as
-  the paper fitted it to the real one. BASE circles around its reference (forward and down, back and
+  positioned at the reference, and a propeller of the aircraft's class instead of the original's
+  inner-loop thrust effectiveness. BASE circles around its reference (forward and down, back and
   up, throttle at the rear) instead of settling or leaving at once.
 changes:
   - key: wind.ojf_ramp.speed_mps
@@ -23,16 +22,3 @@ changes:
     source: "static thrust of the aircraft's 8-inch propeller, T = C_T rho n^2 D^4 with C_T 0.10 at
       11 700 rpm (docs/circling.md); the original's 24 m/s^2 (17.2 N, thrust-to-weight 2.4) is its
       inner loop's effectiveness, not a measured thrust"
-  - key: aircraft.aero.aoa_scale
-    value: 1.39
-    source: "paper §III-C: the controller's NACA 1410 spline is scaled and offset to fit the aircraft's lift;
-      here the aircraft is the plant, whose wing sees the section at the lifting-line slope ratio
-      r = 1/(1 + a0/(pi e AR)) = 0.72 (aoa_scale 1/r); the bundled 0.9 / 0.6 / 0.1 are the original's for
-      its own spline, which put the controller's stall at 9 deg against the plant's 14 deg"
-  - key: aircraft.aero.cl_scale
-    value: 0.9
-    source: "the plant's section-to-wing CLmax factor (configs/plant/eclipson_c.yaml, aero.cl_max_factor)"
-  - key: aircraft.aero.cl_offset
-    value: 0.0
-    source: "the plant's lift has no offset from the section's (docs/circling.md, the fit within 0.03 in CL
-      from -4 to 16 deg)"

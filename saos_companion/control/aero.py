@@ -8,8 +8,11 @@ Build (once, at load):
 4. fit a cubic smoothing spline to each (scipy ``make_smoothing_spline``) and keep its piecewise
    polynomial coefficients. Beyond +-90 deg the curves are held constant.
 
-Use (every step, any backend): CL(alpha) = s_CL * CL_polar(alpha / s_a - o_a) + o_CL, and the same
-for CD, with analytic derivatives dCL/dalpha = s_CL / s_a * CL_polar'(...).
+Use (every step, any backend): CL(alpha) = s_CL * CL_polar(alpha / s_a - o_a) + o_CL and
+CD(alpha) = s_CD * CD_polar(alpha / s_a - o_a) + o_CD + k_i CL(alpha)^2 (k_i = 1 / (pi e AR), the
+finite wing's induced drag; 0 reads the polar as the whole aircraft's), with analytic derivatives
+dCL/dalpha = s_CL / s_a * CL_polar'(...). With s_a = 1 / r (r the lifting-line slope ratio), s_CL the
+section-to-wing CLmax factor and k_i set, this is the finite wing the simulator's plant flies.
 """
 
 from __future__ import annotations
@@ -98,6 +101,7 @@ class AeroModel:
     cl_offset: float
     cd_scale: float
     cd_offset: float
+    induced_drag_factor: float = 0.0
 
     def _alpha_polar(self, alpha: Any) -> Any:
         return alpha / self.aoa_scale - self.aoa_offset_rad
@@ -110,7 +114,11 @@ class AeroModel:
     def drag(self, alpha: Any, xp: Any = NUMPY) -> tuple[Any, Any]:
         """(CD, dCD/dalpha) at alpha [rad]."""
         y, dy = self.polar.cd.evaluate(self._alpha_polar(alpha), xp)
-        return self.cd_scale * y + self.cd_offset, (self.cd_scale / self.aoa_scale) * dy
+        cd, dcd = self.cd_scale * y + self.cd_offset, (self.cd_scale / self.aoa_scale) * dy
+        if self.induced_drag_factor:
+            cl, dcl = self.lift(alpha, xp)
+            cd, dcd = cd + self.induced_drag_factor * cl * cl, dcd + 2.0 * self.induced_drag_factor * cl * dcl
+        return cd, dcd
 
 
 def _read_polar_csv(path: Path, alpha_col: str, cl_col: str, cd_col: str) -> tuple[np.ndarray, ...]:
@@ -192,4 +200,5 @@ def load_polar(params: AeroParams, base_dir: Path | None = None) -> PolarModel:
 def aero_model(params: AeroParams, base_dir: Path | None = None) -> AeroModel:
     """The scaled per-aircraft model from its aero section."""
     return AeroModel(load_polar(params, base_dir), params.aoa_scale, params.aoa_offset_rad,
-                     params.cl_scale, params.cl_offset, params.cd_scale, params.cd_offset)
+                     params.cl_scale, params.cl_offset, params.cd_scale, params.cd_offset,
+                     params.induced_drag_factor)
