@@ -93,7 +93,9 @@ def summarise(log: LogFile) -> dict[str, Any]:
     steps = log.topic("/control/step")
     modes = _durations(_t(log, steps), [m.data["mode"] for m in steps])
     events = [(m.log_time_ns / 1e9 - t0, m.data.get("message", "")) for m in log.topic("/log")]
-    failsafes = [e for e in events if "-> FAILSAFE" in e[1]]
+    failsafes = [(m.log_time_ns / 1e9 - t0, f"{before['state']} -> FAILSAFE: {m.data['reason']}")
+                 for before, m in zip((p.data for p in sup), sup[1:])
+                 if m.data["state"] == "FAILSAFE" and before["state"] != "FAILSAFE"]
     timing = log.topic("/loop/timing")
     period = np.array([m.data["period_error_us"] for m in timing if m.data["period_error_us"] is not None], float)
     return {

@@ -136,6 +136,16 @@ class FlightLog:
         self.gate.set()
         self.wake.set()
 
+    def defer(self, build: Callable[..., list[tuple[str, int, Any]]], *args: Any) -> None:
+        """Entries built on the writer thread: ``build(*args)`` returns (topic, t_ns, payload) items. The
+        control loop queues one entry a tick this way (a full queue drops it and counts one)."""
+        if self.closed:
+            return
+        if len(self.queue) >= self.queue_size:
+            self.dropped += 1
+            return
+        self.queue.append(("**", 0, (build, args)))
+
     def log_many(self, items: list[tuple[str, int, Any]]) -> None:
         """Several (topic, t_ns, payload) in one queue entry: one lock round trip per control tick."""
         if self.closed or not items:
@@ -187,6 +197,9 @@ class FlightLog:
         return cid
 
     def _write(self, topic: str, t_ns: int, payload: Any) -> None:
+        if topic == "**":
+            build, args = payload
+            payload, topic = build(*args), "*"
         if topic == "*":
             for item in payload:
                 self._wait_for_window()          # a control tick may have started meanwhile

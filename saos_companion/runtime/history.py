@@ -71,6 +71,7 @@ class TickSample:
     position: tuple[float, float, float] | None
     throttle: float | None
     sent: bool
+    reference: tuple[float, float, float] | None = None     # the reference in force at this tick
 
 
 class SampleRing:
@@ -80,6 +81,7 @@ class SampleRing:
         self.t = Ring(capacity)
         self.codes = Ring(capacity, np.int32)        # state, preset, mode: 10 bits each
         self.position = np.full((capacity, 3), np.nan)
+        self.reference = np.full((capacity, 3), np.nan)
         self.throttle = Ring(capacity)
         self.sent = Ring(capacity, np.bool_)
         self.names: dict[str, int] = {}
@@ -93,12 +95,14 @@ class SampleRing:
         return code
 
     def append(self, t_s: float, state: str, preset: str, mode: str,
-               position: tuple[float, float, float] | None, throttle: float | None, sent: bool) -> None:
+               position: tuple[float, float, float] | None, throttle: float | None, sent: bool,
+               reference: tuple[float, float, float] | None = None) -> None:
         """One tick's sample (the fields of ``TickSample``, without building one in the loop)."""
         slot = self.t.count % self.t.capacity
         self.t.append(t_s)
         self.codes.append(self._code(state) | self._code(preset) << 10 | self._code(mode) << 20)
         self.position[slot] = position if position is not None else (np.nan, np.nan, np.nan)
+        self.reference[slot] = reference if reference is not None else (np.nan, np.nan, np.nan)
         self.throttle.append(np.nan if throttle is None else throttle)
         self.sent.append(sent)
 
@@ -111,9 +115,10 @@ class SampleRing:
         names = self.by_code
         for j in slots:
             code = int(self.codes.data[j])
-            p = self.position[j]
+            p, r = self.position[j], self.reference[j]
             thr = float(self.throttle.data[j])
             yield TickSample(float(self.t.data[j]), names[code & 1023], names[code >> 10 & 1023],
                              names[code >> 20 & 1023], None if np.isnan(p[0]) else (float(p[0]), float(p[1]),
                                                                                      float(p[2])),
-                             None if np.isnan(thr) else thr, bool(self.sent.data[j]))
+                             None if np.isnan(thr) else thr, bool(self.sent.data[j]),
+                             None if np.isnan(r[0]) else (float(r[0]), float(r[1]), float(r[2])))

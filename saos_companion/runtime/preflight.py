@@ -20,21 +20,16 @@ from ..control.presets import preset_flags
 from ..config import load_aircraft_config
 from .config import CompanionConfig
 from .flavours import flavour_of_autopilot
+from .ground import param_name
+from .inputs import CONTROL_RATE, INPUT_GROUPS, stream_requests
 from .link import MavLink, mav
 from .telemetry import TelemetryStore
 
 PASS, WARN, FAIL, SKIP = "PASS", "WARN", "FAIL", "SKIP"
 RATE_MARGIN = 0.8           # an input must arrive at >= 80 % of the rate the controller runs at
-SLOW_INPUT_HZ = 10.0        # airspeed and AoA
 BANDWIDTH_WARN = 0.8        # of the serial line's capacity
-PX4_PARAMS = ("COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MAV_FWDEXTSP")
-ARDUPILOT_PARAMS = ("SYSID_THISMAV", "SERIAL2_PROTOCOL", "TRIM_THROTTLE", "SCHED_LOOP_RATE")
 PX4_LOSS_ACTIONS = {0: "Position", 1: "Altitude", 2: "Stabilized", 3: "Return", 4: "Land", 5: "Hold", 6: "Terminate",
                     7: "Disarm"}
-GROUPS = {   # input group -> messages that carry it
-    "pose": ("LOCAL_POSITION_NED", "ODOMETRY"), "attitude": ("ATTITUDE_QUATERNION", "ATTITUDE"),
-    "imu": ("HIGHRES_IMU", "SCALED_IMU"), "airspeed": ("AIRSPEED", "VFR_HUD"), "aoa": ("AOA_SSA", "NAMED_VALUE_FLOAT"),
-    "mode": ("HEARTBEAT",), "rc": ("RC_CHANNELS",)}
 
 
 @dataclass
@@ -86,13 +81,10 @@ class Preflight:
                 elif kind == "AUTOPILOT_VERSION":
                     self.version = m.flight_sw_version
                 elif kind == "PARAM_VALUE":
-                    name = m.param_id.rstrip("\x00") if isinstance(m.param_id, str) else m.param_id.decode().rstrip("\x00")
-                    self.params[name] = m.param_value
+                    self.params[param_name(m.param_id)] = m.param_value
                 self.telemetry.update(m, rx.t_ns)
-                if kind == "NAMED_VALUE_FLOAT":
-                    name = m.name.rstrip("\x00") if isinstance(m.name, str) else m.name.decode().rstrip("\x00")
-                    if name != "AOA":
-                        continue
+                if kind == "NAMED_VALUE_FLOAT" and param_name(m.name) != "AOA":
+                    continue
                 self.arrivals.setdefault(kind, []).append(rx.t_ns)
             time.sleep(0.002)
 
@@ -112,8 +104,9 @@ class Preflight:
             return self.checks
         flavour = flavour_of_autopilot(self.heartbeat.autopilot)
         self.link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-        self.link.request_streams()
-        for name in (PX4_PARAMS if flavour.name == "px4" else ARDUPILOT_PARAMS):
+        for mid, interval_us in stream_requests(c.link.request_rate_hz):      # as `saos run` asks for them
+            self.link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, interval_us)
+        for name in flavour.preflight_params:
             self.link._send(self.link.mav.param_request_read_encode, c.link.autopilot_system,
                             c.link.autopilot_component, name.encode(), -1)
         self._pump(1.0)                      # let the requested rates take effect
@@ -145,21 +138,17 @@ class Preflight:
         rate = min(self.aircraft.controller.rate_hz, self.cfg.link.request_rate_hz)
         needs_aoa = any(getattr(preset_flags(p), f) for p in (self.cfg.preset or self.aircraft.controller.preset,
                                                               "SAOS") for f in ("aoa_effectiveness", "aoa_limit"))
-        rules = {"pose": (RATE_MARGIN * rate, FAIL, "request LOCAL_POSITION_NED (mocap fused by the EKF: PX4 EKF2_EV_CTRL,"
-                          " ArduPilot VISO_TYPE 1 and EK3_SRC1_POSXY 6)"),
-                 "attitude": (RATE_MARGIN * rate, FAIL, "raise ATTITUDE_QUATERNION's rate (SET_MESSAGE_INTERVAL; "
-                              "ArduPilot: SCHED_LOOP_RATE caps every stream at 0.8 x its value)"),
-                 "imu": (RATE_MARGIN * rate, FAIL, "raise HIGHRES_IMU's rate (PX4 streams it in onboard mode; ArduPilot"
-                         " sends SCALED_IMU in the RAW_SENS group)"),
-                 "airspeed": (SLOW_INPUT_HZ, FAIL, "an airspeed sensor, streamed in VFR_HUD or AIRSPEED"),
-                 "aoa": (SLOW_INPUT_HZ, FAIL if needs_aoa else WARN,
-                         "PX4: publish the vane as NAMED_VALUE_FLOAT 'AOA' in degrees; ArduPlane: AOA_SSA (EXTRA1 group)"),
-                 "mode": (0.5, FAIL, "the autopilot's HEARTBEAT must reach the companion")}
-        if self.cfg.switch.rc_channel > 0:
-            rules["rc"] = (2.0, WARN, "stream RC_CHANNELS (the preset switch reads it)")
-        for group, (need, severity, fix) in rules.items():
+        sw = self.cfg.switch
+        rc_used = any(ch > 0 for ch in (sw.rc_channel, sw.rc_search_channel, sw.rc_reference_channel))
+        for g in INPUT_GROUPS:
+            if g.name == "rc" and not rc_used:
+                continue
+            need = RATE_MARGIN * rate if g.preflight_hz is CONTROL_RATE else g.preflight_hz
+            # what the controller cannot fly without fails; the AoA only when the presets flown use it
+            severity = FAIL if g.required or g.name == "mode" or (g.name == "aoa" and needs_aoa) else WARN
+            group, fix = g.name, g.preflight_fix
             best_kind, best = None, []
-            for kind in GROUPS[group]:
+            for kind in g.messages:
                 if len(self.arrivals.get(kind, [])) > len(best):
                     best_kind, best = kind, self.arrivals[kind]
             hz = len(best) / span
@@ -184,55 +173,15 @@ class Preflight:
                                  "see which field: NaN or out-of-range values from the autopilot"))
 
     def _param_checks(self, flavour) -> None:
-        p = self.params
+        """The flavour's parameters that decide how it treats our setpoints, each by its rule."""
         c = self.cfg
-
-        def add(name, ok, measured, needed, fix, severity=FAIL):
+        for name in flavour.preflight_params:
+            if name not in self.params:
+                self.checks.append(Check(f"param {name}", WARN, "could not be read", "readable", "check by hand"))
+                continue
+            ok, measured, needed, fix, severity = _param_rule(name, self.params[name], c,
+                                                              self.aircraft.controller.rate_hz)
             self.checks.append(Check(f"param {name}", PASS if ok else severity, measured, needed, "" if ok else fix))
-
-        def missing(name):
-            self.checks.append(Check(f"param {name}", WARN, "could not be read", "readable", "check by hand"))
-
-        if flavour.name == "px4":
-            if "COM_OF_LOSS_T" in p:
-                v = p["COM_OF_LOSS_T"]
-                add("COM_OF_LOSS_T", 0 < v <= 1.0, f"{v:g} s", "0 < t <= 1 s",
-                    "the time PX4 keeps flying a stale setpoint: set COM_OF_LOSS_T 0.5..1", WARN if v > 0 else FAIL)
-            else:
-                missing("COM_OF_LOSS_T")
-            if "COM_OBL_RC_ACT" in p:
-                v = int(p["COM_OBL_RC_ACT"])
-                add("COM_OBL_RC_ACT", v not in (6, 7), f"{v} ({PX4_LOSS_ACTIONS.get(v, '?')})", "not Terminate/Disarm",
-                    "on setpoint loss PX4 would cut the motor or the aircraft: choose Hold (5) or Position (0)", WARN)
-            else:
-                missing("COM_OBL_RC_ACT")
-            if "MAV_FWDEXTSP" in p:
-                add("MAV_FWDEXTSP", p["MAV_FWDEXTSP"] >= 1, f"{p['MAV_FWDEXTSP']:g}", "1",
-                    "PX4 ignores SET_ATTITUDE_TARGET on this link unless MAV_FWDEXTSP is 1")
-            else:
-                missing("MAV_FWDEXTSP")
-        else:
-            if "SYSID_THISMAV" in p:
-                add("SYSID_THISMAV", int(p["SYSID_THISMAV"]) == c.link.autopilot_system, f"{p['SYSID_THISMAV']:g}",
-                    f"{c.link.autopilot_system} (link.autopilot_system)", "make link.autopilot_system match")
-            else:
-                missing("SYSID_THISMAV")
-            if "TRIM_THROTTLE" in p:
-                add("TRIM_THROTTLE", p["TRIM_THROTTLE"] > 1, f"{p['TRIM_THROTTLE']:g} %", "> 1",
-                    "ArduPlane ignores the setpoint's thrust unless TRIM_THROTTLE > 1")
-            else:
-                missing("TRIM_THROTTLE")
-            if "SERIAL2_PROTOCOL" in p:
-                add("SERIAL2_PROTOCOL", int(p["SERIAL2_PROTOCOL"]) == 2, f"{p['SERIAL2_PROTOCOL']:g}",
-                    "2 (MAVLink 2) on the companion's port", "set SERIALn_PROTOCOL 2 on the port the companion uses", WARN)
-            else:
-                missing("SERIAL2_PROTOCOL")
-            if "SCHED_LOOP_RATE" in p:
-                need = self.aircraft.controller.rate_hz / 0.8
-                add("SCHED_LOOP_RATE", p["SCHED_LOOP_RATE"] >= need, f"{p['SCHED_LOOP_RATE']:g} Hz", f">= {need:g} Hz",
-                    "streams are capped at 0.8 x SCHED_LOOP_RATE: raise it", WARN)
-            else:
-                missing("SCHED_LOOP_RATE")
 
     def _bandwidth_check(self, span: float, bytes0: int) -> None:
         baud = _serial_baud(self.cfg.link.connection, self.cfg.link.baud)
@@ -248,6 +197,31 @@ class Preflight:
                                  f"setpoints of {capacity / 1000:.1f} kB/s at {baud} baud ({100 * (used + setpoints) / capacity:.0f} %)",
                                  f"<= {100 * BANDWIDTH_WARN:.0f} %", "" if status == PASS else
                                  "raise the baud rate or lower stream rates (the streams do not fit the line)"))
+
+
+def _param_rule(name: str, v: float, c: CompanionConfig, rate_hz: float) -> tuple[bool, str, str, str, str]:
+    """(ok, measured, needed, what to change, severity if not ok) for one autopilot parameter."""
+    if name == "COM_OF_LOSS_T":
+        return (0 < v <= 1.0, f"{v:g} s", "0 < t <= 1 s",
+                "the time PX4 keeps flying a stale setpoint: set COM_OF_LOSS_T 0.5..1", WARN if v > 0 else FAIL)
+    if name == "COM_OBL_RC_ACT":
+        return (int(v) not in (6, 7), f"{int(v)} ({PX4_LOSS_ACTIONS.get(int(v), '?')})", "not Terminate/Disarm",
+                "on setpoint loss PX4 would cut the motor or the aircraft: choose Hold (5) or Position (0)", WARN)
+    if name == "MAV_FWDEXTSP":
+        return (v >= 1, f"{v:g}", "1", "PX4 ignores SET_ATTITUDE_TARGET on this link unless MAV_FWDEXTSP is 1", FAIL)
+    if name == "SYSID_THISMAV":
+        return (int(v) == c.link.autopilot_system, f"{v:g}", f"{c.link.autopilot_system} (link.autopilot_system)",
+                "make link.autopilot_system match", FAIL)
+    if name == "TRIM_THROTTLE":
+        return (v > 1, f"{v:g} %", "> 1", "ArduPlane ignores the setpoint's thrust unless TRIM_THROTTLE > 1", FAIL)
+    if name == "SERIAL2_PROTOCOL":
+        return (int(v) == 2, f"{v:g}", "2 (MAVLink 2) on the companion's port",
+                "set SERIALn_PROTOCOL 2 on the port the companion uses", WARN)
+    if name == "SCHED_LOOP_RATE":
+        need = rate_hz / 0.8
+        return (v >= need, f"{v:g} Hz", f">= {need:g} Hz", "streams are capped at 0.8 x SCHED_LOOP_RATE: raise it",
+                WARN)
+    return (True, f"{v:g}", "-", "", WARN)
 
 
 def interactive_frame_check(pre: Preflight, ask: Callable[[str], str] = input) -> list[Check]:

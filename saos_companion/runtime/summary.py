@@ -15,7 +15,7 @@ class PresetStats:
     preset: str
     seconds: float
     position_std_m: float      # 3-D STD of the engaged samples (sqrt of summed variances)
-    mean_error_m: float        # mean distance from the reference
+    mean_error_m: float        # mean distance from the reference in force at each tick
     mean_throttle: float
     allocation_share: dict[str, float]
 
@@ -31,16 +31,17 @@ def summarise(comp: Companion, settle_s: float = 5.0) -> dict:
     groups: dict[str, list] = {}
     switch_t = -math.inf
     last_preset = None
-    ref = np.array(comp.ref.position_ned_m)
     for s in samples:
         if s.preset != last_preset:
             switch_t, last_preset = s.t_s, s.preset
-        if s.state != "ENGAGED" or not s.sent or s.position is None or s.t_s - switch_t < settle_s:
+        if (s.state != "ENGAGED" or not s.sent or s.position is None or s.reference is None
+                or s.t_s - switch_t < settle_s):
             continue
         groups.setdefault(s.preset, []).append(s)
     presets = []
     for name, rows in groups.items():
         pos = np.array([r.position for r in rows])
+        ref = np.array([r.reference for r in rows])
         modes: dict[str, float] = {}
         for r in rows:
             modes[r.mode] = modes.get(r.mode, 0) + 1
@@ -54,7 +55,7 @@ def summarise(comp: Companion, settle_s: float = 5.0) -> dict:
     st = comp.stats
     return {
         "presets": presets, "states_s": states,
-        "failsafes": [e for e in comp.events if e.source == "supervisor" and "-> FAILSAFE" in e.text],
+        "failsafes": list(comp.recorder.failsafes),
         "ticks": st.ticks, "overruns": st.overruns,
         "period_error_us": (_pct(st.period_error_us, 50), _pct(st.period_error_us, 99),
                             float(np.max(st.period_error_us)) if st.period_error_us else math.nan),

@@ -13,7 +13,10 @@
                            good again: -> ENGAGED)
     any      -> WAITING    the autopilot is lost (five heartbeats missed, or 1 s of silence)
 
-Setpoints are sent only in ENGAGING and ENGAGED. Every transition is returned as an event.
+Setpoints are sent only in ENGAGING and ENGAGED. ``update`` looks at the situation once per tick,
+before the controller steps; a controller output that is not finite is the one thing known only
+after the step, and ``fault`` is its transition (ENGAGING/ENGAGED -> FAILSAFE). Both return typed
+``Transition`` records: the caller logs them, counts failsafes and picks severities from them.
 """
 
 from __future__ import annotations
@@ -30,6 +33,24 @@ class State(str, Enum):
     FAILSAFE = "FAILSAFE"
 
 
+SENDING = frozenset((State.ENGAGING, State.ENGAGED))
+
+
+@dataclass(frozen=True)
+class Transition:
+    t_s: float
+    before: State
+    after: State
+    reason: str
+
+    @property
+    def failsafe(self) -> bool:
+        return self.after == State.FAILSAFE
+
+    def __str__(self) -> str:
+        return f"{self.before.value} -> {self.after.value}: {self.reason}"
+
+
 @dataclass
 class Situation:
     """What the supervisor looks at, each tick."""
@@ -39,7 +60,6 @@ class Situation:
     inputs_ok: bool
     problems: list[str]
     in_box: bool
-    output_ok: bool
     accepting_mode: bool
     armed: bool
     engage_requested: bool
@@ -58,19 +78,26 @@ class Supervisor:
 
     @property
     def sending(self) -> bool:
-        return self.state in (State.ENGAGING, State.ENGAGED)
+        return self.state in SENDING
 
-    def _go(self, state: State, now_s: float, reason: str, events: list[str]) -> None:
+    def _go(self, state: State, now_s: float, reason: str, events: list[Transition]) -> None:
         if state != self.state:
-            events.append(f"{self.state.value} -> {state.value}: {reason}")
+            events.append(Transition(now_s, self.state, state, reason))
             self.state, self.entered_s, self.reason = state, now_s, reason
+
+    def fault(self, now_s: float, reason: str) -> Transition | None:
+        """What the controller produced must not be sent: FAILSAFE (None if not sending anyway)."""
+        events: list[Transition] = []
+        if self.sending:
+            self._go(State.FAILSAFE, now_s, reason, events)
+        return events[0] if events else None
 
     def wants_mode_request(self, now_s: float) -> bool:
         """In ENGAGING (request mode), once setpoints have flowed for lead_s: time to ask for the mode."""
         return self.engage_mode == "request" and self.state == State.ENGAGING and now_s - self.entered_s >= self.lead_s
 
-    def update(self, s: Situation) -> list[str]:
-        events: list[str] = []
+    def update(self, s: Situation) -> list[Transition]:
+        events: list[Transition] = []
         healthy = s.inputs_ok and s.in_box
         why_not = "; ".join(s.problems) if not s.inputs_ok else ("outside the flight box" if not s.in_box else "")
         if not s.autopilot_alive:
@@ -94,8 +121,8 @@ class Supervisor:
                 self._go(State.ENGAGING, s.now_s, "engage requested: setpoints flow before the mode request",
                          events)
         elif st == State.ENGAGING:
-            if not healthy or not s.output_ok:
-                self._go(State.FAILSAFE, s.now_s, why_not or "controller output not finite", events)
+            if not healthy:
+                self._go(State.FAILSAFE, s.now_s, why_not, events)
             elif s.accepting_mode:
                 self._go(State.ENGAGED, s.now_s, "autopilot switched to the accepting mode", events)
             elif self.engage_mode == "request" and s.now_s - self.entered_s > self.lead_s + self.mode_timeout_s:
@@ -103,8 +130,8 @@ class Supervisor:
             elif not s.armed:
                 self._go(State.READY, s.now_s, "autopilot disarmed", events)
         elif st == State.ENGAGED:
-            if not healthy or not s.output_ok:
-                self._go(State.FAILSAFE, s.now_s, why_not or "controller output not finite", events)
+            if not healthy:
+                self._go(State.FAILSAFE, s.now_s, why_not, events)
             elif not s.accepting_mode:
                 self._go(State.READY, s.now_s, "autopilot left the accepting mode", events)
         elif st == State.FAILSAFE:

@@ -2,7 +2,8 @@
 
 Every message is checked field by field (finite, in range, a unit quaternion) before anything of it
 is kept; a rejected message is counted by type and leaves the previous values to go stale. The
-assembled input needs every required group fresh: pose, attitude, IMU, airspeed. AoA is optional —
+assembled input needs every required group of ``inputs.INPUT_GROUPS`` fresh (pose, attitude, IMU,
+airspeed), each by its own timeout. AoA is optional —
 without a fresh, in-range reading the controller uses pitch (``aoa_valid`` False), as below the
 vane's minimum airspeed. The IMU's specific force becomes a NED acceleration with the attitude
 (``frames.ned_acceleration_from_imu``'s formula).
@@ -19,6 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from ..control.frames import rotation_from_quat
 from ..control.indi import ControllerInput
 from .config import SafetyConfig
+from .inputs import GROUPS, REQUIRED
 
 MG_TO_MPS2 = 9.80665e-3
 ACCEL_LIMIT_MPS2 = 160.0
@@ -146,7 +148,7 @@ class TelemetryStore:
         return None
 
     def _attitude(self, m, t_ns):
-        fresh_for = 0.5 * self.safety.telemetry_timeout_s * 1e9
+        fresh_for = 0.5 * getattr(self.safety, GROUPS["attitude"].timeout) * 1e9
         if self.quaternion_seen and self.attitude is not None and self.attitude.t_ns > t_ns - fresh_for:
             return None           # ATTITUDE_QUATERNION is flowing: prefer it (take over before it is stale)
         if not _finite(m.roll, m.pitch, m.yaw) or abs(m.roll) > math.pi or abs(m.pitch) > math.pi / 2 + 1e-6:
@@ -212,15 +214,13 @@ class TelemetryStore:
 
     def problems(self, now_ns: int) -> list[str]:
         """Why an input cannot be built now (empty: it can)."""
-        sf = self.safety
         out = []
-        for name, s, timeout in (("pose", self.pose, sf.pose_timeout_s), ("attitude", self.attitude,
-                                 sf.telemetry_timeout_s), ("imu", self.imu, sf.telemetry_timeout_s),
-                                 ("airspeed", self.airspeed, sf.airspeed_timeout_s)):
+        for g in REQUIRED:
+            s = getattr(self, g.name)
             if s is None:
-                out.append(f"no {name} yet")
-            elif not self._fresh(s, now_ns, timeout):
-                out.append(f"{name} stale ({(now_ns - s.t_ns) / 1e6:.0f} ms)")
+                out.append(f"no {g.name} yet")
+            elif not self._fresh(s, now_ns, getattr(self.safety, g.timeout)):
+                out.append(f"{g.name} stale ({(now_ns - s.t_ns) / 1e6:.0f} ms)")
         return out
 
     def controller_input(self, now_ns: int) -> ControllerInput | None:
@@ -229,9 +229,6 @@ class TelemetryStore:
         (p, v), q, f = self.pose.value, self.attitude.value, self.imu.value
         rf = _rotate(q, f)
         accel = (rf[0], rf[1], rf[2] + self.gravity_mps2)
-        aoa_ok = self._fresh(self.aoa, now_ns, self.safety.aoa_timeout_s)
+        aoa_ok = self._fresh(self.aoa, now_ns, getattr(self.safety, GROUPS["aoa"].timeout))
         aoa = self.aoa.value if aoa_ok else math.nan
         return ControllerInput(p, v, accel, q, self.airspeed.value, aoa, aoa_ok)
-
-    def newest_input_ns(self) -> int:
-        return max((s.t_ns for s in (self.pose, self.attitude, self.imu, self.airspeed) if s is not None), default=0)

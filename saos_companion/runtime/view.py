@@ -14,8 +14,10 @@ from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
+from ..control.indi import MODE_NAMES
 from ..control.presets import PAPER_PRESETS
 from .companion import Companion
+from .operator import Engage, MoveReference, Search, SetPreset
 
 KEYS = ("1-6 preset (" + ", ".join(f"{i + 1} {p}" for i, p in enumerate(PAPER_PRESETS)) + ")  e engage  "
         "w/s x+-  a/d y+-  r/f up/down 0.1 m  g search start/pause  x search reset  q quit")
@@ -23,7 +25,8 @@ STEP_M = 0.1
 
 
 class LiveView:
-    """Rendered by rich's own refresh thread, so the control loop never pays for drawing."""
+    """Rendered by rich's own refresh thread, so the control loop never pays for drawing. It shows the
+    last tick's record (immutable), so a frame never mixes two ticks."""
 
     def __init__(self, comp: Companion):
         self.comp = comp
@@ -39,23 +42,25 @@ def render(comp: Companion) -> Group:
     t = Table(show_header=False, box=None, pad_edge=False)
     t.add_column(style="bold")
     t.add_column()
-    f = comp.flavour
-    mode = f.mode_name(comp.autopilot_mode) if f else "-"
-    t.add_row("supervisor", f"{comp.supervisor.state.value}  {comp.supervisor.reason}")
-    t.add_row("autopilot", f"{f.name if f else 'not heard'}  mode {mode}  {'ARMED' if comp.autopilot_armed else 'disarmed'}")
-    out = comp.last_output
-    alloc = {0: "full", 1: "reduced-yz", 2: "reduced-xy"}.get(int(out.record.mode), "?") if out is not None else "-"
-    t.add_row("preset", f"{comp.preset}   allocation {alloc}")
+    r = comp.status
+    if r is None:
+        return Group(Text("starting ..."), Text(KEYS, style="dim"))
+    f = r.flavour
+    mode = f.mode_name(r.autopilot_mode) if f else "-"
+    t.add_row("supervisor", f"{r.state.value}  {r.reason}")
+    t.add_row("autopilot", f"{f.name if f else 'not heard'}  mode {mode}  {'ARMED' if r.armed else 'disarmed'}")
+    out = r.output
+    alloc = MODE_NAMES.get(int(out.record.mode), "?") if out is not None else "-"
+    t.add_row("preset", f"{r.preset}   allocation {alloc}")
     if out is not None:
         t.add_row("command", f"roll {math.degrees(out.roll_rad):6.1f} deg  pitch {math.degrees(out.pitch_rad):6.1f} deg  "
                              f"throttle {100 * out.throttle:5.1f} %")
-    if comp.telemetry.pose is not None:
-        p = np.array(comp.telemetry.pose.value[0])
-        e = p - np.array(comp.ref.position_ned_m)
+    if r.position_ned_m is not None:
+        p = np.array(r.position_ned_m)
+        e = p - np.array(r.reference_ned_m)
         t.add_row("position", f"({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m   error ({e[0]:+.3f}, {e[1]:+.3f}, {e[2]:+.3f}) m")
-    sr = comp.search
-    t.add_row("search", f"{['idle', 'running', 'paused', 'done'][int(sr.state[0])]}  steps {int(sr.steps[0])}  "
-                        f"mean cost {float(sr.mean[0]):.3f}  best {float(sr.best_cost[0]):.3f}")
+    sr = r.search
+    t.add_row("search", f"{sr.state}  steps {sr.steps}  mean cost {sr.mean_cost:.3f}  best {sr.best_cost:.3f}")
     st = comp.stats
     pe = st.period_error_us.last(500) if st.period_error_us else np.zeros(1)
     t.add_row("loop", f"{comp.aircraft.controller.rate_hz:g} Hz  ticks {st.ticks}  overruns {st.overruns}  "
@@ -101,22 +106,25 @@ class Keyboard:
                 handle_key(self.comp, os.read(fd, 1).decode(errors="ignore"))
 
 
+MOVES = {"w": (STEP_M, 0.0, 0.0), "s": (-STEP_M, 0.0, 0.0), "a": (0.0, -STEP_M, 0.0), "d": (0.0, STEP_M, 0.0),
+         "r": (0.0, 0.0, -STEP_M), "f": (0.0, 0.0, STEP_M)}
+
+
 def handle_key(comp: Companion, key: str) -> None:
-    if key in "123456" and key:
-        comp.set_preset(PAPER_PRESETS[int(key) - 1], "keyboard")
+    """One key, on the keyboard's thread: a command posted to the loop's queue (never the state itself)."""
+    source = "keyboard"
+    if key and key in "123456":
+        comp.post(SetPreset(PAPER_PRESETS[int(key) - 1], source))
     elif key == "e":
-        comp.request_engage()
+        comp.post(Engage(source))
     elif key == "q":
         comp.stop()
     elif key == "g":
-        comp.search_command("pause" if comp.search.state[0] == 1 else "start", "keyboard")
+        comp.post(Search("toggle", source))
     elif key == "x":
-        comp.search_command("reset", "keyboard")
-    elif key and key in "wsadrf":
-        x, y, z = comp.ref.position_ned_m
-        dx = {"w": (STEP_M, 0, 0), "s": (-STEP_M, 0, 0), "a": (0, -STEP_M, 0), "d": (0, STEP_M, 0),
-              "r": (0, 0, -STEP_M), "f": (0, 0, STEP_M)}[key]
-        comp.move_reference(x + dx[0], y + dx[1], z + dx[2], "keyboard")
+        comp.post(Search("reset", source))
+    elif key in MOVES:                   # relative to the reference in force when the loop applies it
+        comp.post(MoveReference(MOVES[key], source, relative=True))
 
 
 def run_with_view(comp: Companion, duration_s: float | None, console) -> None:
