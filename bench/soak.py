@@ -33,6 +33,8 @@ from sitl.autopilot.gcs import ScriptedGcs
 
 SAOS = [sys.executable, "-m", "saos_companion.cli"]
 RSS_BOUND_MB = 400.0        # the companion's resident memory must stay below this
+PROJECTION_MIN = 120.0      # the growth over the second half, projected to a flight this long ...
+GROWTH_BOUND_MB = 20.0      # ... must stay below this
 STORM_OVERRUNS = 10         # more overruns than this in any 10 s window is a storm
 SAMPLE_S = 10.0
 
@@ -76,32 +78,44 @@ def bare_loop(seconds: float, rate_hz: float) -> None:
     print(json.dumps({"overruns": overruns, "worst_10s": worst, "worst_late_ms": 1e3 * worst_late}))
 
 
-def read_log(path: Path) -> dict:
+def flight_parts(folder: Path) -> list[Path]:
+    """The one flight's files in order: ``x.mcap``, then ``x.part2.mcap``, ``x.part3.mcap``, ..."""
+    def index(p: Path) -> int:
+        m = re.search(r"\.part(\d+)$", p.stem)
+        return int(m.group(1)) if m else 1
+    return sorted(folder.glob("*.mcap"), key=index)
+
+
+def _messages(paths: list[Path], topics: list[str]):
+    for path in paths:
+        with path.open("rb") as fh:
+            yield from make_reader(fh).iter_messages(topics=topics)
+
+
+def read_log(paths: list[Path]) -> dict:
     ticks, overruns_t, setpoints, bad_setpoints, drops, timing_gaps = [], [], 0, 0, [], 0
     last_t = None
-    with path.open("rb") as fh:
-        reader = make_reader(fh)
-        for _schema, channel, message in reader.iter_messages(
-                topics=["/loop/timing", "/log", "/mavlink/out/SET_ATTITUDE_TARGET"]):
-            data = json.loads(message.data)
-            t = message.log_time / 1e9
-            if channel.topic == "/loop/timing":
-                ticks.append(data["ticks"])
-                overruns_t.append((t, data["overruns"]))
-                if last_t is not None and t - last_t > 1.0:
-                    timing_gaps += 1
-                last_t = t
-            elif channel.topic == "/log":
-                if "dropped" in data.get("message", ""):
-                    drops.append(data["message"])
-            else:
-                setpoints += 1
-                q = data.get("q", [])
-                thrust = data.get("thrust")
-                finite = all(isinstance(c, (int, float)) and math.isfinite(c) for c in q) and \
-                    isinstance(thrust, (int, float)) and math.isfinite(thrust)
-                if not finite or not 0.0 <= thrust <= 1.0 or abs(math.sqrt(sum(c * c for c in q)) - 1.0) > 1e-3:
-                    bad_setpoints += 1
+    for _schema, channel, message in _messages(paths, ["/loop/timing", "/log",
+                                                      "/mavlink/out/SET_ATTITUDE_TARGET"]):
+        data = json.loads(message.data)
+        t = message.log_time / 1e9
+        if channel.topic == "/loop/timing":
+            ticks.append(data["ticks"])
+            overruns_t.append((t, data["overruns"]))
+            if last_t is not None and t - last_t > 1.0:
+                timing_gaps += 1
+            last_t = t
+        elif channel.topic == "/log":
+            if "dropped" in data.get("message", ""):
+                drops.append(data["message"])
+        else:
+            setpoints += 1
+            q = data.get("q", [])
+            thrust = data.get("thrust")
+            finite = all(isinstance(c, (int, float)) and math.isfinite(c) for c in q) and \
+                isinstance(thrust, (int, float)) and math.isfinite(thrust)
+            if not finite or not 0.0 <= thrust <= 1.0 or abs(math.sqrt(sum(c * c for c in q)) - 1.0) > 1e-3:
+                bad_setpoints += 1
     worst = 0
     j = 0
     for i, (t, n) in enumerate(overruns_t):          # most overruns in any 10 s window
@@ -117,6 +131,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--rate", type=float, default=100.0, help="control rate [Hz]")
+    ap.add_argument("--part-mb", type=float, default=None, help="log.part_mb of the companion (default: its own)")
     ap.add_argument("--bare-loop", action="store_true", help=argparse.SUPPRESS)   # the baseline's own process
     args = ap.parse_args()
     if args.bare_loop:
@@ -128,7 +143,8 @@ def main() -> int:
     work = Path(tempfile.mkdtemp(prefix="saos-soak-"))
     cfg = work / "companion.yaml"
     cfg.write_text(f"link:\n  connection: udpout:127.0.0.1:{port}\nrate_hz: {args.rate}\nengage:\n  mode: auto\n"
-                   "  reengage: true\nsafety:\n  telemetry_timeout_s: 0.25\n  pose_timeout_s: 0.25\n")
+                   "  reengage: true\nsafety:\n  telemetry_timeout_s: 0.25\n  pose_timeout_s: 0.25\n"
+                   + (f"log:\n  part_mb: {args.part_mb}\n" if args.part_mb else ""))
     sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", str(gcs_port), "--quiet",
                                     "--duration", str(seconds + 60)] + faults(args.minutes))
     comp = subprocess.Popen(SAOS + ["run", "--config", str(cfg), "--no-view", "--log-dir", str(work),
@@ -163,8 +179,8 @@ def main() -> int:
         sitl.wait(timeout=10)
     bare = json.loads(baseline.communicate(timeout=seconds + 60)[0])
     text = (work / "companion.txt").read_text()
-    log_path = next(work.glob("*.mcap"))
-    res = read_log(log_path)
+    parts = flight_parts(work)
+    res = read_log(parts)
     rss = [r for _, r in samples]
     half = [r for t, r in samples if t >= 0.5 * seconds]
     growth = (half[-1] - half[0]) / max((len(half) - 1) * SAMPLE_S / 60.0, 1e-9) if len(half) > 1 else math.nan
@@ -179,6 +195,9 @@ def main() -> int:
         ("companion RSS after 1 min / max / end", f"{rss[min(5, len(rss) - 1)]:.0f} / {max(rss):.0f} / {rss[-1]:.0f} MB",
          f"< {RSS_BOUND_MB:.0f} MB", max(rss) < RSS_BOUND_MB),
         ("RSS growth over the second half", f"{growth:+.2f} MB/min", "", True),
+        (f"... projected to a {PROJECTION_MIN:.0f}-minute flight", f"{growth * PROJECTION_MIN:+.1f} MB",
+         f"< {GROWTH_BOUND_MB:.0f} MB", growth * PROJECTION_MIN < GROWTH_BOUND_MB),
+        ("log parts (linked files of the one flight)", str(len(parts)), "", True),
         ("control ticks in the log / ticks run", f"{ticks_logged} / {ticks_run}", "equal", ticks_logged == ticks_run),
         ("log writer drop reports", str(len(res["drops"])), "0", not res["drops"]),
         ("gaps > 1 s in /loop/timing", str(res["timing_gaps"]), "0", res["timing_gaps"] == 0),
@@ -197,7 +216,8 @@ def main() -> int:
         table.add_row(what, value, bound + ("" if holds else "  NOT MET"))
         ok &= holds
     out.print(table)
-    out.print(f"log {log_path} ({log_path.stat().st_size / 1e6:.0f} MB); companion output {work / 'companion.txt'}")
+    size = sum(p.stat().st_size for p in parts) / 1e6
+    out.print(f"log {parts[0]} ({len(parts)} parts, {size:.0f} MB); companion output {work / 'companion.txt'}")
     return 0 if ok else 1
 
 

@@ -148,7 +148,7 @@ def _install() -> None:
 
     def close(self):
         raw_close(self)
-        GUARD.closed_logs.append(self.path)
+        GUARD.closed_logs.extend(getattr(self, "paths", [self.path]))     # every part of a long flight
 
     pack._saos_guard = True
     cls.pack = pack

@@ -106,6 +106,7 @@ class SimFlight:
 
     def __init__(self, flavour: str = "px4", sitl: dict | None = None, companion: dict | None = None,
                  engage: bool = True, log=None):
+        """``log``: a ``FlightLog``, or a function of the companion config that opens one."""
         self.clock = FakeClock()
         s_over = {"flavour": flavour, "link.companion_transport": "pty", "link.gcs_port": 0, **(sitl or {})}
         c_over = {"engage.mode": "request", **(companion or {})}
@@ -115,7 +116,8 @@ class SimFlight:
         self._parser.robust_parsing = True
         self.link = MemoryLink(self.cfg.link, self.clock, on_datagram=self._to_vehicle)
         self.sitl = MemoryAutopilot(load_sitl_config("default", s_over), self.clock, self.link.deliver)
-        self.comp = Companion(self.cfg, link=self.link, clock=self.clock, notifier=Notifier(), log=log)
+        self.log = log(self.cfg) if callable(log) else log
+        self.comp = Companion(self.cfg, link=self.link, clock=self.clock, notifier=Notifier(), log=self.log)
         self.vehicle = self.sitl.vehicle
         self.plant_ns = int(round(self.vehicle.dt * 1e9))
         self.next_plant = self.next_tick = self.clock()

@@ -12,37 +12,36 @@ group's timeout. So, per field:
   timeout the controller uses pitch instead (``aoa_valid`` False), and keeps sending;
 - ground-station commands and parameters with NaN/inf/huge values change nothing.
 
-Most cases run at unit level on a fake clock: hand-made messages stamped with the fake time go into
-``Companion._handle`` and ``Companion.tick(now)`` is driven with it (a real link to a loopback sink
-socket, where every SET_ATTITUDE_TARGET is read back and checked). A few closed-loop cases fly the
-in-process SITL over UDP with one field of its telemetry poisoned. The session-wide setpoint guard
+Most cases run at unit level on a fake clock: hand-made MAVLink frames are delivered to the companion's
+in-memory link at the fake time and ``Companion.tick(now)`` is driven with it; every frame it sends is
+parsed back and every SET_ATTITUDE_TARGET checked. A few closed-loop cases fly the SITL on simulated
+time (``simflight``) with one field of its telemetry poisoned. The session-wide setpoint guard
 (tests/conftest.py) is tested at the end.
 """
 
 from __future__ import annotations
 
 import math
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import bench_modules
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from saos_companion.runtime.companion import HEARTBEAT_TIMEOUT_S, SILENCE_TIMEOUT_S, Companion
+from saos_companion.runtime.companion import Companion
 from saos_companion.runtime.config import load_companion_config
+from saos_companion.runtime.core import HEARTBEAT_TIMEOUT_S, SILENCE_TIMEOUT_S
 from saos_companion.runtime.flavours import PX4
-from saos_companion.runtime.link import Received
+from saos_companion.runtime.link import MemoryLink
+from saos_companion.runtime.sdnotify import Notifier
 from saos_companion.runtime.supervisor import State
 from saos_companion.runtime.telemetry import MG_TO_MPS2, quat_from_euler_zyx
 
-from test_runtime import engaged, flights  # noqa: F401  (the fixture, used by the closed-loop cases)
+from simflight import FakeClock, GroundStation, SimFlight
 
 fuzz = bench_modules.load("fuzz")          # the oracle of bench/fuzz.py
 
@@ -132,12 +131,10 @@ class Rig:
     """An engaged companion fed hand-made telemetry on a fake clock (see the module docstring)."""
 
     def __init__(self, sources=None, overrides=None):
-        self.sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sink.bind(("127.0.0.1", 0))
-        self.sink.setblocking(False)
-        cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{self.sink.getsockname()[1]}",
-                                                "preset": "SAOS", "link.request_streams": False, **(overrides or {})})
-        self.comp = comp = Companion(cfg)
+        cfg = load_companion_config("default", {"preset": "SAOS", "link.request_streams": False, **(overrides or {})})
+        self.clock = FakeClock()
+        self.link = MemoryLink(cfg.link, self.clock)
+        self.comp = comp = Companion(cfg, link=self.link, clock=self.clock, notifier=Notifier())
         self.sf = cfg.safety
         self.period = comp.period_ns
         self.t = comp.t0_ns
@@ -145,30 +142,18 @@ class Rig:
         self.sources = {"pose": "LOCAL_POSITION_NED", "attitude": "ATTITUDE_QUATERNION", "imu": "HIGHRES_IMU",
                         "airspeed": "VFR_HUD", "aoa": "NAMED_VALUE_FLOAT", **(sources or {})}
         self.enc = mav.MAVLink(None, srcSystem=1, srcComponent=1)
-        self.parser = mav.MAVLink(None)
-        self.parser.robust_parsing = True
         self.wire = mav.MAVLink(None)
         self.wire.robust_parsing = True
         self.faults: dict[str, tuple] = {}        # kind -> (field, value, start tick, once) or (None, "stale", ...)
         self.last_valid: dict[str, int] = {}
         self.bad_sent: dict[str, int] = {}
-        self.sent: list[int] = []                 # fake time of every setpoint
+        self.sent: list[int] = []                 # fake time of every setpoint the core decided to send
         self.steps: list[tuple] = []              # (t, input, output)
         self.states: list[State] = []             # after each tick
         self.wire_setpoints: list = []
+        self.wire_acks: list = []
         self.heartbeats = True
         self.silent_from: int | None = None
-        raw_step, raw_setpoint = comp.ctrl.step, comp.link.setpoint
-
-        def step(inp, ref):
-            out = raw_step(inp, ref)
-            self.steps.append((self.t, inp, out))
-            return out
-
-        def setpoint(q, throttle):
-            self.sent.append(self.t)
-            return raw_setpoint(q, throttle)
-        comp.ctrl.step, comp.link.setpoint = step, setpoint
 
     def fault(self, kind, field, value, once=False, at=FAULT_AT):
         self.faults[kind] = (field, value, at, once)
@@ -176,16 +161,12 @@ class Rig:
     def stop(self, kind, at=FAULT_AT):
         self.faults[kind] = (None, "stale", at, False)
 
-    def _message(self, kind, fields):
-        data = fuzz._cls(kind)(**fields).pack(self.enc)
-        (msg,) = self.parser.parse_buffer(data)          # as received: float32, MAVLink 2 framing
-        return msg
-
     def _inject(self, kind, fields):
-        self.comp._handle(Received(self._message(kind, fields), self.t, True, False))
+        self.link.deliver(fuzz._cls(kind)(**fields).pack(self.enc))      # as received: float32, MAVLink 2
 
     def tick(self):
         k = self.k
+        self.clock.t_ns = self.t
         if self.silent_from is None or k < self.silent_from:
             if self.heartbeats and k % 50 == 0:
                 self._inject("HEARTBEAT", healthy("HEARTBEAT"))
@@ -202,7 +183,12 @@ class Rig:
                 else:
                     self.last_valid[kind] = self.t
                 self._inject(kind, fields)
-        self.comp.tick(self.t)
+        acts = self.comp.tick(self.t)
+        r = acts.record
+        if r.output is not None:
+            self.steps.append((self.t, r.input, r.output))
+        if acts.setpoint is not None:
+            self.sent.append(self.t)
         self.states.append(self.comp.supervisor.state)
         self._read_wire()
         self.t += self.period
@@ -213,16 +199,15 @@ class Rig:
             self.tick()
 
     def _read_wire(self):
-        while True:
-            try:
-                data = self.sink.recv(65536)
-            except BlockingIOError:
-                return
-            self.wire_setpoints += [m for m in self.wire.parse_buffer(data) or [] if m.get_type() == "SET_ATTITUDE_TARGET"]
+        for data in self.link.take():
+            for m in self.wire.parse_buffer(data) or []:
+                if m.get_type() == "SET_ATTITUDE_TARGET":
+                    self.wire_setpoints.append(m)
+                elif m.get_type() == "COMMAND_ACK":
+                    self.wire_acks.append(m)
 
     def close(self):
         self.comp.close()
-        self.sink.close()
 
     # --- what is checked in every case ---------------------------------------------------------
 
@@ -369,18 +354,15 @@ def test_ground_station_commands_with_bad_values_change_nothing(route, value):
         rig.run(FAULT_AT)
         comp = rig.comp
         ref, preset, search = comp.ref.position_ned_m, comp.preset, comp.search.names()
-        acks = []
-        comp.link.ack = lambda m, result: acks.append(result)
+        gcs = GroundStation(rig)
         if route.startswith("USER_"):
-            msg = mav.MAVLink_command_long_message(1, 191, getattr(mav, "MAV_CMD_" + route), 0, value, value, value,
-                                                   0, 0, 0, 0)
+            gcs.command(getattr(mav, "MAV_CMD_" + route), value, value, value)
         else:
-            msg = mav.MAVLink_param_set_message(1, 191, route.encode(), value, mav.MAV_PARAM_TYPE_REAL32)
-        (rx,) = rig.parser.parse_buffer(msg.pack(mav.MAVLink(None, srcSystem=255, srcComponent=190)))
-        comp._handle(Received(rx, rig.t, False, True))
+            gcs.param_set(route, value)
         rig.run(10)
         rig.check_common()
         assert comp.ref.position_ned_m == ref and comp.preset == preset and comp.search.names() == search
+        acks = [m.result for m in rig.wire_acks]
         if route in ("USER_1", "USER_3") or (route == "USER_2" and abs(value) == 1e30):
             assert acks == [mav.MAV_RESULT_DENIED]          # (NaN/inf for a reference axis means "keep it")
         assert rig.states[-1] == State.ENGAGED and len(rig.sent) == rig.k - 1
@@ -388,7 +370,7 @@ def test_ground_station_commands_with_bad_values_change_nothing(route, value):
         rig.close()
 
 
-# --- closed loop: the in-process SITL over UDP with one field poisoned ---------------------------------
+# --- closed loop: the SITL on simulated time with one field poisoned --------------------------------------
 
 def _poison(f, mid, field, value, after_s):
     """From ``after_s`` of simulated time on, the SITL sends ``field`` of message ``mid`` as ``value``."""
@@ -396,28 +378,14 @@ def _poison(f, mid, field, value, after_s):
 
     def telemetry(m):
         msg = raw(m)
-        if msg is not None and m == mid and f.sitl.vehicle.t >= after_s:
+        if msg is not None and m == mid and f.vehicle.t >= after_s:
             setattr(msg, field, value)
         return msg
     f.sitl._telemetry = telemetry
 
 
-def _watch(comp):
-    """The inputs the controller steps with, and when each message type was last accepted."""
-    steps, accepted = [], {}
-    raw_step, raw_update = comp.ctrl.step, comp.telemetry.update
-
-    def step(inp, ref):
-        steps.append(inp)
-        return raw_step(inp, ref)
-
-    def update(msg, t_ns):
-        ok = raw_update(msg, t_ns)
-        if ok:
-            accepted[msg.get_type()] = t_ns
-        return ok
-    comp.ctrl.step, comp.telemetry.update = step, update
-    return steps, accepted
+def _inputs(f):
+    return [r.input for r in f.records if r.output is not None]
 
 
 @pytest.mark.parametrize("flavour, mid, field, value, group", [
@@ -425,37 +393,37 @@ def _watch(comp):
     ("px4", mav.MAVLINK_MSG_ID_HIGHRES_IMU, "zacc", math.nan, "imu"),
     ("px4", mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, "q1", 1.5, "attitude"),
 ])
-def test_closed_loop_bad_field_stops_the_setpoints_two_periods_after_stale(flights, flavour, mid, field, value, group):  # noqa: F811
-    f = flights(flavour)
-    steps, accepted = _watch(f.comp)
-    assert f.wait_for(lambda: engaged(f), 6.0), f.comp.events
+def test_closed_loop_bad_field_stops_the_setpoints_two_periods_after_stale(flavour, mid, field, value, group):
+    f = SimFlight(flavour)
+    assert f.run(6.0, until=lambda: f.engaged), f.comp.events
     if group == "attitude":      # ATTITUDE would take over from a bad quaternion stream: this case wants none
         f.sitl.intervals[mav.MAVLINK_MSG_ID_ATTITUDE] = 0.0
-    _poison(f, mid, field, value, f.sitl.vehicle.t + 0.5)
-    assert f.wait_for(lambda: f.comp.supervisor.state == State.FAILSAFE, 3.0), f.comp.events
-    time.sleep(0.3)
+    _poison(f, mid, field, value, f.vehicle.t + 0.5)
+    assert f.run(3.0, until=lambda: f.comp.supervisor.state == State.FAILSAFE), f.comp.events
+    f.run(0.3)
     comp = f.comp
-    last_valid = accepted[mav.mavlink_map[mid].msgname]     # the group's last valid sample (its only source here)
-    sent = np.array(comp.stats.sent_ns)
+    last_valid = getattr(comp.telemetry, group).t_ns        # the group's last valid sample (its only source here)
+    sent = [r.t_ns for r in f.records if r.setpoint is not None]
     timeout = comp.cfg.safety.pose_timeout_s if group == "pose" else comp.cfg.safety.telemetry_timeout_s
-    assert sent.size and sent.max() - last_valid <= timeout * 1e9 + 2 * comp.period_ns
+    assert sent and max(sent) - last_valid <= timeout * 1e9 + 2 * comp.period_ns
+    assert max(sent) - last_valid >= timeout * 1e9 - comp.period_ns      # ... and flew on until it was stale
     assert f"{group} stale" in comp.supervisor.reason
     assert comp.telemetry.rejected.get(mav.mavlink_map[mid].msgname, 0) > 10
-    assert [p for inp in steps if (p := fuzz.input_problems(inp, comp.cfg.safety))] == []
+    assert [p for inp in _inputs(f) if (p := fuzz.input_problems(inp, comp.cfg.safety))] == []
 
 
-def test_closed_loop_aoa_out_of_range_falls_back_to_pitch_and_holds(flights):  # noqa: F811
-    f = flights("px4")
-    steps, _ = _watch(f.comp)
-    assert f.wait_for(lambda: engaged(f), 6.0), f.comp.events
-    assert steps[-1].aoa_valid                                  # the vane was read until now
-    _poison(f, mav.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, "value", 45.0, f.sitl.vehicle.t + 0.3)
-    assert f.wait_for(lambda: steps and not steps[-1].aoa_valid, 2.0)
-    n = len(steps)
-    time.sleep(2.0)
+def test_closed_loop_aoa_out_of_range_falls_back_to_pitch_and_holds():
+    f = SimFlight("px4")
+    assert f.run(6.0, until=lambda: f.engaged), f.comp.events
+    assert _inputs(f)[-1].aoa_valid                             # the vane was read until now
+    _poison(f, mav.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, "value", 45.0, f.vehicle.t + 0.3)
+    assert f.run(2.0, until=lambda: not _inputs(f)[-1].aoa_valid)
+    n = len(_inputs(f))
+    f.run(2.0)
     comp = f.comp
-    assert engaged(f) and not [e for e in comp.events if "FAILSAFE" in e.text]
-    assert all(not inp.aoa_valid and math.isnan(inp.aoa_rad) for inp in steps[n:]) and len(steps) - n > 150
+    steps = _inputs(f)
+    assert f.engaged and not comp.recorder.failsafes
+    assert all(not inp.aoa_valid and math.isnan(inp.aoa_rad) for inp in steps[n:]) and len(steps) - n == 200
     assert comp.telemetry.rejected.get("NAMED_VALUE_FLOAT", 0) > 50
     assert f.error_m() < 0.15
     assert [p for inp in steps if (p := fuzz.input_problems(inp, comp.cfg.safety))] == []

@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import jsonschema
@@ -21,11 +20,8 @@ from saos_companion.flightlog.reader import open_log
 from saos_companion.flightlog.writer import FlightLog
 from saos_companion.params import ConfigError
 from saos_companion.runtime.commands import free_udp_port, open_flight_log
-from saos_companion.runtime.companion import Companion
-from saos_companion.runtime.config import load_companion_config
-from saos_companion.runtime.supervisor import State
-from sitl.autopilot.config import load_sitl_config
-from sitl.autopilot.server import SitlServer
+
+from simflight import SimFlight
 
 SAOS = [sys.executable, "-m", "saos_companion.cli"]
 EXPECTED = {"/pose", "/tf", "/log", "/state/input", "/control/step", "/control/setpoint", "/supervisor",
@@ -37,26 +33,18 @@ EXPECTED = {"/pose", "/tf", "/log", "/state/input", "/control/step", "/control/s
 
 @pytest.fixture(scope="module")
 def flight_log(tmp_path_factory):
-    """A 14 s SITL flight with a preset switch at 8 s and the pose lost at 12 s (a failsafe)."""
+    """A 14 s SITL flight (simulated time) with a preset switch at 8 s and the pose lost at 12 s (a failsafe)."""
     folder = tmp_path_factory.mktemp("logs")
-    port = free_udp_port()
-    sitl = SitlServer(load_sitl_config("default", {"link.companion_port": port, "link.gcs_port": 0,
-                                                   "faults.pose_dropout_s": [12.0, 5.0]})).start()
-    cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "engage.mode": "request",
-                                            "preset": "BASE", "log.directory": str(folder),
-                                            # SITL and companion share this process: room in the timeouts
-                                            "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25})
     from rich.console import Console
-    log = open_flight_log(cfg, "default", Console(file=open(os.devnull, "w")))
-    comp = Companion(cfg, log=log)
-    comp.request_engage()
-    timer = threading.Timer(8.0, lambda: comp.set_preset("SAOS", "test"))
-    timer.start()
-    comp.run(14.0)
-    comp.close()
-    log.close()
-    sitl.stop()
-    return log.path, comp
+    f = SimFlight("px4", sitl={"faults.pose_dropout_s": [12.0, 5.0]},
+                  companion={"preset": "BASE", "log.directory": str(folder)},
+                  log=lambda cfg: open_flight_log(cfg, "default", Console(file=open(os.devnull, "w"))))
+    f.run(8.0)
+    f.comp.set_preset("SAOS", "test")          # as a timer thread would: posted, applied at the next tick
+    f.run(6.0)
+    f.comp.close()
+    f.log.close()
+    return f.log.path, f.comp
 
 
 def test_every_channel_is_written_and_read_back(flight_log):
@@ -190,3 +178,36 @@ def test_sitl_truth_and_sweep_runs_log_in_the_same_format(tmp_path):
     assert runs == ["run-BASE-ref1.mcap", "run-SAOS-yz-ref1.mcap"]
     r = open_log(tmp_path / "sw" / runs[0])
     assert r.metadata["run"]["preset"] == "BASE" and r.topic("/truth/state")
+
+
+def test_a_long_flight_is_written_in_linked_parts_and_read_as_one(tmp_path, capsys):
+    """Small parts (200 kB) so that a few seconds' worth of messages make several: each part is a complete,
+    indexed MCAP file (read by the mcap library's own reader), and the flight reads back whole, in order,
+    from any of its parts; a lost part is named and the rest still read."""
+    from mcap.reader import make_reader
+    log = FlightLog(tmp_path / "saos-flight-x.mcap", metadata={"flight": {"aircraft": "x"}},
+                    attachments={"companion.yaml": ("application/yaml", b"rate_hz: 100\n")}, part_bytes=200_000)
+    n = 20_000
+    for i in range(n):
+        log.log("/loop/timing", {"period_error_us": 1.0, "step_us": 2.0, "ticks": i, "overruns": 0, "log_dropped": 0},
+                1_000_000 * i)
+        if i % 1000 == 0:
+            log.event(f"tick {i}", t_ns=1_000_000 * i)
+    log.close()
+    assert len(log.paths) >= 3 and [p.name for p in log.paths[1:3]] == ["saos-flight-x.part2.mcap",
+                                                                        "saos-flight-x.part3.mcap"]
+    for p in log.paths:
+        with p.open("rb") as fh:
+            summary = make_reader(fh).get_summary()
+        assert summary is not None and summary.chunk_indexes and p.stat().st_size < 200_000 + 70_000
+    for start in (log.paths[0], log.paths[1], log.paths[-1]):
+        back = open_log(start)
+        assert not back.truncated and back.parts == log.paths and not back.missing_parts
+        assert [m.data["ticks"] for m in back.topic("/loop/timing")] == list(range(n))
+        assert back.metadata["flight"] == {"aircraft": "x"} and "companion.yaml" in back.attachments
+    assert main(["log", "summary", str(log.paths[1])]) == 0
+    assert f"one flight in {len(log.paths)} parts" in capsys.readouterr().out
+    log.paths[1].unlink()
+    back = open_log(log.paths[0])
+    assert back.missing_parts == [log.paths[1].name] and back.parts == log.paths[:1]
+    assert 0 < len(back.topic("/loop/timing")) < n

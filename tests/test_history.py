@@ -39,7 +39,8 @@ def test_sample_ring_gives_back_the_last_samples():
     states, presets, modes = ("WAITING", "ENGAGED", "FAILSAFE"), ("BASE", "SAOS"), ("-", "full", "reduced-yz")
     for i in range(12):
         s = TickSample(0.01 * i, states[i % 3], presets[i % 2], modes[i % 3], None if i % 4 == 0 else
-                       (i, -i, 0.5 * i), None if i % 5 == 0 else i / 100, i % 2 == 0)
-        ring.append(s.t_s, s.state, s.preset, s.mode, s.position, s.throttle, s.sent)
+                       (i, -i, 0.5 * i), None if i % 5 == 0 else i / 100, i % 2 == 0,
+                       None if i % 3 == 0 else (1.0, 0.0, -2.0 - 0.1 * i))
+        ring.append(s.t_s, s.state, s.preset, s.mode, s.position, s.throttle, s.sent, s.reference)
         ref.append(s)
     assert len(ring) == 5 and list(ring) == list(ref)

@@ -1,4 +1,6 @@
-"""The companion against the simulated autopilot over real UDP sockets on loopback, both flavours."""
+"""The companion against the simulated autopilot over real UDP sockets on loopback, both flavours: the link
+itself (a real-time flight through it, a ground station routed through the autopilot, garbage on it).
+Everything the core decides is tested on simulated time in test_core.py."""
 
 from __future__ import annotations
 
@@ -85,66 +87,17 @@ def engaged(f):
     return f.comp.supervisor.state == State.ENGAGED
 
 
-@pytest.mark.parametrize("flavour, plant_model", [("px4", "point_mass"), ("ardupilot", "point_mass"),
-                                                  ("px4", "sixdof"), ("ardupilot", "sixdof")])
-def test_companion_engages_and_holds_the_reference(flights, flavour, plant_model):
-    f = flights(flavour, sitl={"plant_model": plant_model})
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_companion_engages_and_holds_the_reference_over_udp(flights, flavour):
+    f = flights(flavour)
     assert f.wait_for(lambda: engaged(f), 6.0), f.comp.events
     assert f.sitl.vehicle.mode == f.sitl.flavour.accepting_mode and f.sitl.vehicle.flying_setpoint
-    if plant_model == "sixdof":     # the rigid body flown by the flavour's own yaw logic
-        assert f.sitl.vehicle.plant.autopilot.p.yaw_mode == ("coordinated" if flavour == "px4" else "rudder_mix")
-    time.sleep(6.0)
-    # the 6-DOF's PX4-like pitch loop lags the command by ~0.1 deg, and at zero throttle that drifts it
-    # along the arc by a few cm/s (docs/fidelity.md): here the test is that the MAVLink path flies it
-    assert engaged(f) and f.error_m() < (0.1 if plant_model == "point_mass" else 0.3)
-    assert f.sitl.vehicle.setpoints_accepted > 400
+    accepted = f.sitl.vehicle.setpoints_accepted
+    time.sleep(3.0)
+    assert engaged(f) and f.error_m() < 0.1
+    assert f.sitl.vehicle.setpoints_accepted - accepted > 200
     assert f.comp.link.stats.bad_data == 0 and not f.comp.telemetry.rejected
     assert f.comp.link.stats.sequence_gaps == 0                      # loopback loses nothing
-
-
-@pytest.mark.parametrize("flavour, timeout_s", [("px4", 1.0), ("ardupilot", 3.0)])
-def test_when_setpoints_stop_the_autopilot_failsafe_takes_over(flights, flavour, timeout_s):
-    f = flights(flavour)
-    assert f.wait_for(lambda: f.sitl.vehicle.flying_setpoint, 6.0)
-    f.stop_companion()                               # the companion dies: no more setpoints
-    t_stop = f.sitl.vehicle.t
-    assert f.wait_for(lambda: not f.sitl.vehicle.flying_setpoint, timeout_s + 1.0)
-    took_over = f.sitl.vehicle.t - t_stop
-    assert timeout_s - 0.1 <= took_over <= timeout_s + 0.3
-    expected_mode = "HOLD" if flavour == "px4" else "GUIDED"      # ArduPlane stays in GUIDED, axes revert
-    assert f.sitl.vehicle.mode == expected_mode
-    time.sleep(2.0)                                  # the autopilot's own hold keeps it flying
-    assert f.error_m() < 0.4
-
-
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-def test_holds_with_packet_loss_and_jitter(flights, flavour):
-    f = flights(flavour, sitl={"faults.loss_pct": 20.0, "faults.jitter_ms": 30.0})
-    # a lossy link can swallow the first heartbeat, mode requests and the heartbeat that reports the mode
-    assert f.wait_for(lambda: engaged(f), 15.0), (f.sitl.flavour.name, f.port, f.comp.flavour and f.comp.flavour.name,
-                                                 f.sitl.vehicle.mode, [e.text for e in f.comp.events], f.threads_at_start)
-    time.sleep(8.0)
-    assert engaged(f), [f"{e.t_s:.2f} {e.text}" for e in f.comp.events]
-    assert f.error_m() < 0.15
-    assert not [e for e in f.comp.events if "FAILSAFE" in e.text]
-    dropped = f.sitl.ports[0].stats.dropped_out
-    assert dropped > 100
-    assert 0.5 * dropped < f.comp.link.stats.sequence_gaps < 2.0 * dropped + 50   # the gaps are the losses
-
-
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-def test_pose_loss_stops_setpoints_within_two_periods_of_the_timeout(flights, flavour):
-    f = flights(flavour, sitl={"faults.pose_dropout_s": [5.0, 3.0]})
-    assert f.wait_for(lambda: engaged(f), 5.0)
-    assert f.wait_for(lambda: f.comp.supervisor.state == State.FAILSAFE, 6.0), f.comp.events
-    time.sleep(0.3)
-    comp = f.comp
-    last_pose = comp.telemetry.pose.t_ns
-    sent = np.array(comp.stats.sent_ns)
-    after = sent[sent > last_pose]
-    limit = comp.cfg.safety.pose_timeout_s * 1e9 + 2 * comp.period_ns
-    assert after.size > 0 and (after.max() - last_pose) <= limit
-    assert "pose stale" in comp.supervisor.reason
 
 
 def _gcs(f):
@@ -163,43 +116,27 @@ def _await(conn, kind, timeout=3.0, cond=lambda m: True):
     return None
 
 
-def test_preset_switch_by_rc_mavlink_command_parameter_and_keyboard(flights):
-    f = flights("px4", gcs=True, companion={"switch.rc_reference_channel": 7})
+def test_a_ground_station_on_its_own_port_reaches_the_companion_through_the_autopilot(flights):
+    """pymavlink's own connection (mavutil) on the SITL's GCS port: commands and parameters are routed to
+    component 191 and the replies come back to the sender (the decisions behind them: test_core.py)."""
+    f = flights("px4", gcs=True)
     assert f.wait_for(lambda: engaged(f), 6.0)
     comp = f.comp
-    comp.set_preset("BASE", "test")
-    f.sitl.set_rc(6, 1500)
-    time.sleep(0.5)
-    f.sitl.set_rc(6, 1900)                                          # the pilot flips the switch up
-    assert f.wait_for(lambda: comp.preset == "SAOS", 2.0)
-    f.sitl.set_rc(6, 1100)
-    assert f.wait_for(lambda: comp.preset == "BASE", 2.0)
     gcs = _gcs(f)
     time.sleep(0.3)
     gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_1, 0, 3, 0, 0, 0, 0, 0, 0)   # index 3 = AOS-E
     ack = _await(gcs, "COMMAND_ACK", cond=lambda m: m.command == mav.MAV_CMD_USER_1)
     assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED and comp.preset == "AOS-E"
+    assert (ack.target_system, ack.target_component) == (255, 190)
     gcs.mav.param_set_send(1, 191, b"SAOS_PRESET", 5.0, mav.MAV_PARAM_TYPE_REAL32)
     pv = _await(gcs, "PARAM_VALUE", cond=lambda m: m.param_id == "SAOS_PRESET")
     assert pv is not None and pv.param_value == 5.0 and comp.preset == "AOS-E-SW"
-    handle_key(comp, "2")
-    assert comp.preset == "AOS-A"
-    sources = [e.source for e in comp.events if "preset" in e.text]
-    assert {"rc6", "mavlink", "mavlink-param", "keyboard"} <= set(sources)
-    # the reference moves by the same routes: ground-station command, parameter, RC switch, keyboard
     gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_2, 0, 1.2, math.nan, math.nan, 0, 0, 0, 0)
     assert _await(gcs, "COMMAND_ACK", cond=lambda m: m.command == mav.MAV_CMD_USER_2) is not None
     assert comp.ref.position_ned_m[0] == pytest.approx(1.2)
-    gcs.mav.param_set_send(1, 191, b"SAOS_REF_Y", 0.1, mav.MAV_PARAM_TYPE_REAL32)
-    assert _await(gcs, "PARAM_VALUE", cond=lambda m: m.param_id == "SAOS_REF_Y") is not None
-    assert comp.ref.position_ned_m[1] == pytest.approx(0.1)
-    f.sitl.set_rc(7, 1500)
-    time.sleep(0.5)
-    f.sitl.set_rc(7, 1900)                                          # high band: 0.2 m up from the configured one
-    assert f.wait_for(lambda: comp.ref.position_ned_m[2] == pytest.approx(comp.cfg.reference_ned_m[2] - 0.2), 2.0)
-    handle_key(comp, "w")
-    assert comp.ref.position_ned_m[0] == pytest.approx(comp.cfg.reference_ned_m[0] + 0.1)
-    assert {"mavlink", "mavlink-param", "rc7", "keyboard"} <= {e.source for e in comp.events if "reference" in e.text}
+    handle_key(comp, "2")                            # the keyboard, from this thread, while the loop runs
+    assert f.wait_for(lambda: comp.preset == "AOS-A", 1.0)
+    assert {"mavlink", "mavlink-param", "keyboard"} <= {e.source for e in comp.events if "preset" in e.text}
     gcs.close()
 
 
@@ -220,48 +157,3 @@ def test_garbage_on_the_link_and_nan_fields_do_not_crash_it(flights):
     assert f.sitl.ports[0].stats.bad_data > 0
     assert sum(f.comp.telemetry.rejected.values()) > 10
     assert f.error_m() < 0.15
-
-
-def test_search_started_paused_and_reset_in_flight_and_its_moves_are_events(flights):
-    """From a reference in too little updraft, the search (started by a ground-station command) moves the
-    reference; keyboard pauses it, the RC switch restarts it, MAV_CMD_USER_3 -1 resets it."""
-    f = flights("px4", gcs=True, companion={"switch.rc_search_channel": 8, "reference_ned_m": [-1.0, 0.0, -2.1]},
-                sitl={"start_ned_m": [-1.0, 0.0, -2.1]})
-    assert f.wait_for(lambda: engaged(f), 6.0)
-    comp = f.comp
-    gcs = _gcs(f)
-    time.sleep(0.3)
-    gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_3, 0, 1, 0, 0, 0, 0, 0, 0)
-    ack = _await(gcs, "COMMAND_ACK", cond=lambda m: m.command == mav.MAV_CMD_USER_3)
-    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
-    assert f.wait_for(lambda: any(e.source == "search" for e in comp.events), 25.0), comp.events
-    assert comp.ref.position_ned_m != (-1.0, 0.0, -2.1)
-    handle_key(comp, "g")
-    assert comp.search.names() == ["paused"]
-    f.sitl.set_rc(8, 1100)
-    time.sleep(0.4)
-    f.sitl.set_rc(8, 1900)                       # switch up: start again
-    assert f.wait_for(lambda: comp.search.names() == ["running"], 2.0)
-    gcs.mav.command_long_send(1, 191, mav.MAV_CMD_USER_3, 0, -1, 0, 0, 0, 0, 0, 0)
-    assert f.wait_for(lambda: comp.search.names() == ["idle"], 2.0)
-    assert comp.ref.position_ned_m == pytest.approx((-1.0, 0.0, -2.1))
-    assert {"mavlink", "keyboard", "rc8"} <= {e.source for e in comp.events if e.text.startswith("search")}
-    gcs.close()
-
-
-def test_saos_flies_through_an_aoa_dropout_on_the_pitch_model():
-    """The AoA stream stops for 5 s mid-flight: not a failsafe; SAOS falls back to BASE's lift model
-    and keeps the hover (regression: it rolled over within 1.5 s)."""
-    f = Flight("px4", sitl={"faults.aoa_dropout_s": [5.0, 5.0]}, companion={"preset": "SAOS"})
-    try:
-        assert f.wait_for(lambda: engaged(f), 5.0)
-        worst = 0.0
-        end = time.monotonic() + 9.0
-        while time.monotonic() < end:
-            worst = max(worst, f.error_m())
-            time.sleep(0.05)
-        assert engaged(f) and not [e for e in f.comp.events if "FAILSAFE" in e.text]
-        assert worst < 0.15
-        assert f.sitl.vehicle.t > 10.0                   # the dropout (5..10 s) was flown through
-    finally:
-        f.close()

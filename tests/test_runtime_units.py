@@ -20,7 +20,7 @@ ENC = mav.MAVLink(None, srcSystem=1, srcComponent=1)
 
 
 def situation(**kw):
-    base = dict(now_s=0.0, autopilot_alive=True, inputs_ok=True, problems=[], in_box=True, output_ok=True,
+    base = dict(now_s=0.0, autopilot_alive=True, inputs_ok=True, problems=[], in_box=True,
                 accepting_mode=False, armed=True, engage_requested=False)
     base.update(kw)
     return Situation(**base)
@@ -34,8 +34,10 @@ def test_supervisor_auto_engage_failsafe_and_release():
     assert sv.state == State.READY and not sv.sending
     sv.update(situation(accepting_mode=True))
     assert sv.state == State.ENGAGED and sv.sending
-    events = sv.update(situation(accepting_mode=True, in_box=False))
-    assert sv.state == State.FAILSAFE and not sv.sending and "outside the flight box" in events[0]
+    (tr,) = sv.update(situation(accepting_mode=True, in_box=False))
+    assert sv.state == State.FAILSAFE and not sv.sending and "outside the flight box" in tr.reason
+    assert (tr.before, tr.after, tr.failsafe) == (State.ENGAGED, State.FAILSAFE, True)
+    assert str(tr) == "ENGAGED -> FAILSAFE: outside the flight box"
     sv.update(situation(accepting_mode=True))               # stays latched while the mode accepts
     assert sv.state == State.FAILSAFE
     sv.update(situation(accepting_mode=False))
@@ -57,13 +59,23 @@ def test_supervisor_px4_streams_before_the_mode_and_request_mode_times_out():
     assert rq.state == State.READY and "did not switch" in rq.reason
 
 
-@pytest.mark.parametrize("field, value", [("inputs_ok", False), ("output_ok", False), ("autopilot_alive", False)])
+@pytest.mark.parametrize("field, value", [("inputs_ok", False), ("in_box", False), ("autopilot_alive", False)])
 def test_any_bad_input_while_engaged_stops_sending(field, value):
     sv = Supervisor("auto")
     sv.update(situation())
     sv.update(situation(accepting_mode=True))
     sv.update(situation(accepting_mode=True, **{field: value}))
     assert sv.state == State.FAILSAFE and not sv.sending
+
+
+def test_a_non_finite_output_is_its_own_transition_after_the_step():
+    sv = Supervisor("auto")
+    assert sv.fault(0.0, "controller output not finite") is None          # not sending: nothing to stop
+    sv.update(situation())
+    sv.update(situation(accepting_mode=True))
+    tr = sv.fault(0.5, "controller output not finite")
+    assert tr is not None and tr.after == State.FAILSAFE and sv.state == State.FAILSAFE and not sv.sending
+    assert sv.fault(0.6, "again") is None                                   # once
 
 
 def _store():
@@ -164,3 +176,37 @@ def test_attitude_takes_over_before_the_quaternion_is_stale():
     assert store.attitude.t_ns == 0                                  # the quaternion is preferred ...
     store.update(ENC.attitude_encode(0, 0.1, 0.2, 0.3, 0, 0, 0), half + 1)
     assert store.attitude.t_ns == half + 1                           # ... until it is half-way to stale
+
+
+def test_one_table_of_input_groups_for_telemetry_streams_and_preflight():
+    """Every message of a group has its checker in the telemetry store, every required group decides
+    staleness by its own timeout, and the stream requests name real messages (pymavlink's table)."""
+    from saos_companion.runtime.inputs import INPUT_GROUPS, REQUIRED, stream_requests
+    store = _store()
+    for g in INPUT_GROUPS:
+        for kind in g.messages:
+            assert kind == "HEARTBEAT" or hasattr(store, "_" + kind.lower()), kind
+        if g.timeout is not None:
+            assert isinstance(getattr(SafetyConfig(), g.timeout), float)
+    assert [g.name for g in REQUIRED] == ["pose", "attitude", "imu", "airspeed"]
+    assert [p.split()[0] for p in store.problems(0)] == ["no"] * 4
+    requested = {mav.mavlink_map[mid].msgname: interval for mid, interval in stream_requests(200.0)}
+    assert requested == {"LOCAL_POSITION_NED": 5000, "ATTITUDE_QUATERNION": 5000, "HIGHRES_IMU": 5000,
+                         "VFR_HUD": 50000, "AIRSPEED": 50000, "RC_CHANNELS": 200000}
+    # a group goes stale by its own timeout: the pose at pose_timeout_s, the airspeed at airspeed_timeout_s
+    safety = SafetyConfig(pose_timeout_s=0.05, airspeed_timeout_s=0.5)
+    t = TelemetryStore(safety)
+    for m in (ENC.local_position_ned_encode(0, 0, 0, -2, 0, 0, 0), ENC.attitude_quaternion_encode(0, 1, 0, 0, 0, 0, 0, 0),
+              ENC.highres_imu_encode(0, 0, 0, -9.81, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), ENC.vfr_hud_encode(11, 0, 0, 0, 0, 0)):
+        t.update(m, 0)
+    assert [p.split()[0] for p in t.problems(int(0.06e9))] == ["pose"]
+    assert t.problems(int(0.04e9)) == []
+
+
+def test_flavours_ask_for_a_mode_their_own_way():
+    from saos_companion.runtime.flavours import ARDUPLANE, PX4
+    assert mav.MAV_CMD_DO_SET_MODE == PX4.set_mode_command("OFFBOARD")[0] == ARDUPLANE.set_mode_command("GUIDED")[0]
+    _, (flags, main, sub) = PX4.set_mode_command("HOLD")          # PX4: main mode 4 (AUTO), sub mode 3 (LOITER)
+    assert flags == mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and (main, sub) == (4, 3)
+    assert ARDUPLANE.set_mode_command("GUIDED")[1] == (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 15)
+    assert PX4.streams_before_mode and not ARDUPLANE.streams_before_mode

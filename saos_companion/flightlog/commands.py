@@ -54,6 +54,9 @@ def _fmt(v, digits=1, scale=1.0, unit=""):
 
 def print_summary(s: dict, out: Console) -> None:
     flight = s["metadata"].get("flight", {})
+    if len(s["parts"]) > 1 or s["missing_parts"]:
+        out.print(f"one flight in {len(s['parts'])} parts: {', '.join(s['parts'])}"
+                  + (f"; missing: {', '.join(s['missing_parts'])}" if s["missing_parts"] else ""))
     out.print(f"duration {s['duration_s']:.1f} s, {s['messages']} messages"
               + (f"; aircraft {flight.get('aircraft')}, connection {flight.get('connection')}" if flight else "")
               + (f"; attachments: {', '.join(s['attachments'])}" if s["attachments"] else ""))

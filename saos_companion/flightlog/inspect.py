@@ -106,6 +106,7 @@ def summarise(log: LogFile) -> dict[str, Any]:
         "log_dropped": timing[-1].data.get("log_dropped") if timing else None,
         "period_error_p99_us": float(np.percentile(np.abs(period), 99)) if period.size else math.nan,
         "metadata": log.metadata, "attachments": {k: len(v[1]) for k, v in log.attachments.items()},
+        "parts": [p.name for p in log.parts], "missing_parts": list(log.missing_parts),
     }
 
 

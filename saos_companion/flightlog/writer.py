@@ -7,6 +7,13 @@ channels on first use, and every ``flush_s`` finishes the open chunk and fsyncs,
 loss costs at most about one second. ``close`` drains the queue and writes the summary (an indexed,
 complete file).
 
+A long flight is written in parts: once a part reaches ``part_bytes`` the writer finishes it (summary
+and index: a complete file of its own) and goes on in the next, ``<name>.part<N>.mcap``. Each part
+carries the same metadata and attachments and a ``part`` metadata record that names the flight, its
+index, the part before it and (written as it is finished) the part after it, so ``flightlog.reader``
+reads the chain as one flight. The writer's in-memory chunk index, which grows with every chunk
+written, is so bounded by one part.
+
 The writer shares the interpreter lock with the control loop. A loop that logs calls ``pause()`` when
 its tick starts and ``resume(until_ns)`` when it ends: the writer works only in that window, which ends
 before the next deadline, so it never holds the lock when the loop wakes up.
@@ -35,6 +42,8 @@ PROFILE = ""
 QUEUE_SIZE = 100_000
 FLUSH_S = 1.0
 CHUNK_BYTES = 64 * 1024     # small chunks: compressing one is short, so the writer leaves its window in time
+PART_BYTES = 64 * 1024 * 1024   # a new part of the log after this many bytes (bounds the index held in memory)
+PART_RECORD = "part"        # the metadata record that links the parts of one flight
 LEVEL = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 _ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
@@ -80,28 +89,28 @@ class FlightLog:
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, str]] | None = None,
                  attachments: dict[str, tuple[str, bytes]] | None = None, device: str = "saos",
-                 queue_size: int = QUEUE_SIZE, flush_s: float = FLUSH_S, clock: Callable[[], int] = time.time_ns):
-        self.path = Path(path)
+                 queue_size: int = QUEUE_SIZE, flush_s: float = FLUSH_S, clock: Callable[[], int] = time.time_ns,
+                 part_bytes: int | None = PART_BYTES):
+        """``part_bytes``: start a new linked part once a part is this big (None: one file however long)."""
+        self.path = Path(path)                 # the flight's name: its first part
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.clock = clock
-        self.file = open(self.path, "wb")
-        self.writer = Writer(self.file, compression=CompressionType.ZSTD, chunk_size=CHUNK_BYTES)
-        self.writer.start(PROFILE, f"saos-companion/{__version__}")
-        now = clock()
-        self.writer.add_metadata("foxglove", {"deviceName": device})
-        self.writer.add_metadata("build", {"saos_version": __version__, "python": platform.python_version(),
-                                           "platform": platform.platform()})
-        for name, data in (metadata or {}).items():
-            self.writer.add_metadata(name, {k: str(v) for k, v in data.items()})
-        for name, (media_type, data) in (attachments or {}).items():
-            self.writer.add_attachment(now, now, name, media_type, data)
-        self._sync()                           # header, metadata and attachments on disk first
+        self.part_bytes = part_bytes
+        self.part = 1
+        self.paths = [self.path]
+        self.flight_id = f"{self.path.stem}-{os.getpid()}-{clock()}"
+        self._metadata = {"foxglove": {"deviceName": device},
+                          "build": {"saos_version": __version__, "python": platform.python_version(),
+                                    "platform": platform.platform()},
+                          **{name: {k: str(v) for k, v in data.items()} for name, data in (metadata or {}).items()}}
+        self._attachments = dict(attachments or {})
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        self._open_part(self.path, previous="")      # header, metadata and attachments on disk first
         self.queue: deque = deque()
         self.queue_size = queue_size
         self.flush_s = flush_s
-        self.schemas: dict[str, int] = {}
-        self.channels: dict[str, int] = {}
-        self.sequence: dict[int, int] = {}
+        self.sequence: dict[str, int] = {}
         self.dropped = 0
         self.written = 0
         self.reported_drops = 0
@@ -170,6 +179,37 @@ class FlightLog:
                  {"transforms": [{"timestamp": stamp(t), "parent_frame_id": "ned", "child_frame_id": child,
                                   "translation": pos, "rotation": rot}]}, t)
 
+    # --- parts --------------------------------------------------------------------------------
+
+    def _open_part(self, path: Path, previous: str) -> None:
+        self.file = open(path, "wb")
+        self.writer = Writer(self.file, compression=CompressionType.ZSTD, chunk_size=CHUNK_BYTES)
+        self.writer.start(PROFILE, f"saos-companion/{__version__}")
+        now = self.clock()
+        for name, data in self._metadata.items():
+            self.writer.add_metadata(name, data)
+        self.writer.add_metadata(PART_RECORD, {"flight": self.flight_id, "index": str(self.part),
+                                               "previous": previous})
+        for name, (media_type, data) in self._attachments.items():
+            self.writer.add_attachment(now, now, name, media_type, data)
+        self.schemas.clear()                  # a part stands alone: its own schemas and channels
+        self.channels.clear()
+        self._sync()
+
+    def part_path(self, index: int) -> Path:
+        return self.path if index == 1 else self.path.with_name(f"{self.path.stem}.part{index}{self.path.suffix}")
+
+    def _next_part(self) -> None:
+        """Finish this part (complete, indexed, linked to the next) and go on in a new one."""
+        nxt = self.part_path(self.part + 1)
+        self.writer.add_metadata(PART_RECORD + "_next", {"flight": self.flight_id, "next": nxt.name})
+        self.writer.finish()
+        self.file.close()
+        previous = self.paths[-1].name
+        self.part += 1
+        self.paths.append(nxt)
+        self._open_part(nxt, previous)
+
     # --- writer thread ----------------------------------------------------------------------
 
     def _schema_for(self, topic: str, payload: Any) -> tuple[str, dict]:
@@ -209,8 +249,8 @@ class FlightLog:
             payload = payload()
         data = payload.to_dict() if topic.startswith("/mavlink/") else payload
         cid = self._channel(topic, payload)
-        seq = self.sequence.get(cid, 0) + 1
-        self.sequence[cid] = seq
+        seq = self.sequence.get(topic, 0) + 1          # per topic, counting on across parts
+        self.sequence[topic] = seq
         self.writer.add_message(cid, t_ns, encode(data), t_ns, seq & 0xFFFFFFFF)
         self.written += 1
 
@@ -252,6 +292,8 @@ class FlightLog:
                         if not self.closed:
                             self._wait_for_window()
                         self._write(*item)
+                        if self.part_bytes is not None and self.file.tell() >= self.part_bytes:
+                            self._next_part()
                 elif closing:
                     self._report_drops()
                     return

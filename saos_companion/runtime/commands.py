@@ -52,7 +52,7 @@ def open_flight_log(cfg, config_name, out: Console, kind: str = "flight"):
             "aircraft": cfg.aircraft, "preset": cfg.preset or "(aircraft file)", "connection": cfg.link.connection,
             "reference_ned_m": str(list(cfg.reference_ned_m)), "start_utc": datetime.datetime.utcnow().isoformat() + "Z",
             "config_sha256": sha256(attachments.get("companion.yaml", ("", b""))[1]), "pid": str(os.getpid())}},
-            attachments=attachments, device=cfg.aircraft)
+            attachments=attachments, device=cfg.aircraft, part_bytes=int(cfg.log.part_mb * 1024 * 1024))
     except OSError as exc:
         raise ConfigError([f"log.directory {cfg.log.directory}: cannot write a log there: {exc.strerror or exc}"]) from None
     out.print(f"logging to {path}")
@@ -65,7 +65,8 @@ def close_flight_log(log, out: Console) -> None:
     log.close()
     note = f" ({log.dropped} dropped)" if log.dropped else ""
     err = f"; logging stopped early: {log.error}" if log.error else ""
-    out.print(f"log: {log.written} messages written{note} to {log.path}{err}")
+    parts = f" and {len(log.paths) - 1} linked parts after it" if len(log.paths) > 1 else ""
+    out.print(f"log: {log.written} messages written{note} to {log.path}{parts}{err}")
 
 
 def run_companion(args, out: Console) -> int:

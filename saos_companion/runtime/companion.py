@@ -82,15 +82,21 @@ class Companion:
         self.watchdog = LoopWatchdog(notifier if notifier is not None else Notifier.from_env(), self.period_ns,
                                      self._status_line)
         self.log = log                                  # a flightlog.FlightLog, or None
-        if log is not None:
-            self.recorder.subscribe(LogSink(log))
         self.unix_offset_ns = time.time_ns() - time.monotonic_ns()
         self._pending: list = []          # the autopilot's messages since the last tick (the core's inbox)
         self._received: list = []         # everything received since the last tick (the recorder's)
         self._sent: list = []             # everything sent since the last tick: (t_ns, msg)
         self._imu_arrived = False
-        self._record_messages = self.recorder.wants_messages
-        if self._record_messages:
+        self._record_messages = False
+        if log is not None:
+            self.subscribe(LogSink(log))
+
+    def subscribe(self, sink) -> None:
+        """A consumer of every tick (the flight log; a live view): ``sink.publish(bundle)`` gets each tick's
+        ``recorder.TickBundle`` on the loop thread and must return at once (queue it, work elsewhere)."""
+        self.recorder.subscribe(sink)
+        if not self._record_messages:
+            self._record_messages = True
             self.link.on_send = lambda msg: self._sent.append((self.clock(), msg))
 
     # --- command sources (any thread) -------------------------------------------------------------

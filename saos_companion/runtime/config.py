@@ -94,6 +94,9 @@ class LoopConfig:
 class LogConfig:
     enabled: bool = param(True, "write an MCAP flight log of everything received, computed and sent")
     directory: str = param("logs", "where the logs go (relative: to the working directory)")
+    part_mb: float = param(64.0, "a long flight goes on in a new linked part of the log after this many MB (the "
+                           "writer's index in memory grows with a part; `saos log` reads the parts as one flight)",
+                           "MB", min=1.0, max=4096.0)
 
 
 @dataclass(frozen=True)
