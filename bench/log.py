@@ -3,11 +3,12 @@
 1. Throughput: typical flight messages (controller step records, inputs, raw MAVLink) pushed through
    ``FlightLog`` as fast as possible, until the file is closed; next to the baseline measured in the
    same run: the same payloads encoded and written with ``mcap`` directly on one thread.
-2. The companion flying `saos sitl` (own process) at 500 Hz for a few seconds without and with
-   logging: period error p50/p99/max and the tick's own duration.
-Targets (issue 6): >= 50 k msg/s; loop overhead <= 10 %.
+2. The companion flying `saos sitl` (own process) at 500 Hz without and with logging, in interleaved
+   off/on pairs (so that the machine's noise hits both alike): period error p50/p99/max and the tick's
+   own duration; the loop's cost of logging is the median over the pairs of the on/off tick ratio.
+Targets: >= 50 k msg/s; loop overhead <= 10 %.
 
-    python bench/log.py [--messages 200000] [--seconds 8]
+    python bench/log.py [--messages 200000] [--pairs 10] [--seconds 1.6]
 """
 
 from __future__ import annotations
@@ -34,7 +35,6 @@ from saos_companion.runtime.companion import Companion  # noqa: E402
 from saos_companion.runtime.config import load_companion_config  # noqa: E402
 from saos_companion.runtime.supervisor import State  # noqa: E402
 
-REPEATS = 5
 
 
 def payloads():
@@ -83,6 +83,20 @@ def baseline(n: int) -> float:
     return n / (time.perf_counter() - t0)
 
 
+def _cpu_timed(c: Companion) -> list:
+    """The loop thread's own CPU time per tick (not counting the time the OS gave to other processes, which
+    the wall-clock tick duration does count on a shared machine)."""
+    cpu, raw = [], c.tick
+
+    def tick(now_ns=None):
+        t0 = time.thread_time_ns()
+        out = raw(now_ns)
+        cpu.append(time.thread_time_ns() - t0)
+        return out
+    c.tick = tick
+    return cpu
+
+
 def loop(port: int, seconds: float, with_log: bool) -> dict:
     cfg = load_companion_config("default", {"link.connection": f"udpout:127.0.0.1:{port}", "rate_hz": 500.0,
                                             "engage.mode": "request"})
@@ -95,6 +109,7 @@ def loop(port: int, seconds: float, with_log: bool) -> dict:
             c.run(0.5)
         for q in (c.stats.period_error_us, c.stats.tick_us, c.stats.log_us):
             q.clear()
+        cpu = _cpu_timed(c)
         c.run(seconds)
         c.close()
         written = 0
@@ -104,13 +119,15 @@ def loop(port: int, seconds: float, with_log: bool) -> dict:
     pe = np.abs(np.array(c.stats.period_error_us))
     return {"p50": np.median(pe), "p99": np.percentile(pe, 99), "max": pe.max(), "tick": np.median(c.stats.tick_us),
             "tick99": np.percentile(c.stats.tick_us, 99), "written": written, "overruns": c.stats.overruns,
+            "cpu": np.median(cpu) / 1e3,
             "log": np.median(c.stats.log_us) if c.stats.log_us else 0.0}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=200_000)
-    ap.add_argument("--seconds", type=float, default=8.0)
+    ap.add_argument("--pairs", type=int, default=10, help="interleaved off/on pairs")
+    ap.add_argument("--seconds", type=float, default=1.6, help="flight per run")
     args = ap.parse_args()
     console = Console(width=150)
     rate, size, enqueue_us = throughput(args.messages)
@@ -128,27 +145,33 @@ def main() -> None:
     try:
         loop(port, 2.0, False)                # warm-up while the SITL finishes starting
         runs = {False: [], True: []}
-        for _ in range(REPEATS):              # interleaved, so that machine noise hits both alike
+        for _ in range(args.pairs):           # interleaved, so that machine noise hits both alike
             for with_log in (False, True):
-                runs[with_log].append(loop(port, args.seconds / REPEATS, with_log))
+                runs[with_log].append(loop(port, args.seconds, with_log))
         off, on = ({k: float(np.median([r[k] for r in runs[w]])) for k in runs[w][0]} for w in (False, True))
         on["written"] = int(sum(r["written"] for r in runs[True]))
     finally:
         sitl.terminate()
         sitl.wait(timeout=5)
-    t = Table(title=f"control loop at 500 Hz, engaged, SITL in its own process (medians of {REPEATS} interleaved runs)")
-    for col in ("logging", "period error p50", "p99", "max", "tick median", "tick p99", "of which logging",
-                "overruns", "logged msgs"):
+    t = Table(title=f"control loop at 500 Hz, engaged, SITL in its own process (medians of {args.pairs} interleaved "
+                    "off/on pairs)")
+    for col in ("logging", "period error p50", "p99", "max", "tick median", "tick p99", "tick CPU time",
+                "of which logging", "overruns", "logged msgs"):
         t.add_column(col, justify="right" if col != "logging" else "left")
     for name, r in (("off (baseline)", off), ("on", on)):
         t.add_row(name, f"{r['p50']:.0f} us", f"{r['p99']:.0f} us", f"{r['max']:.0f} us", f"{r['tick']:.0f} us",
-                  f"{r['tick99']:.0f} us", f"{r['log']:.1f} us", f"{r['overruns']:.0f}", str(int(r["written"])))
+                  f"{r['tick99']:.0f} us", f"{r['cpu']:.0f} us", f"{r['log']:.1f} us", f"{r['overruns']:.0f}",
+                  str(int(r["written"])))
     console.print(t)
-    deltas = [100 * (a["tick"] / b["tick"] - 1) for a, b in zip(runs[True], runs[False])]
-    console.print(f"loop overhead of logging: time spent queueing log entries {100 * on['log'] / off['tick']:.0f} % of "
-                  f"a tick (paid by the loop itself); tick median {100 * (on['tick'] / off['tick'] - 1):+.0f} % "
-                  f"(per pair {min(deltas):+.0f} .. {max(deltas):+.0f} %: the writer's encoding and compression "
-                  "between ticks, on 2 cores shared with the SITL); targets: >= 50 k msg/s, overhead <= 10 %")
+    deltas = sorted(100 * (a["tick"] / b["tick"] - 1) for a, b in zip(runs[True], runs[False]))
+    cpu = sorted(100 * (a["cpu"] / b["cpu"] - 1) for a, b in zip(runs[True], runs[False]))
+    console.print(f"loop overhead of logging: tick median {float(np.median(deltas)):+.1f} % (median over the pairs; "
+                  f"per pair {deltas[0]:+.0f} .. {deltas[-1]:+.0f} %, quartiles {np.percentile(deltas, 25):+.0f} / "
+                  f"{np.percentile(deltas, 75):+.0f} %; ratio of the medians {100 * (on['tick'] / off['tick'] - 1):+.1f} %), "
+                  f"of which handing the tick to the log {100 * on['log'] / off['tick']:.1f} % (the rest: the writer's "
+                  "encoding and compression between ticks, on 2 cores shared with the SITL); the loop thread's CPU time "
+                  f"per tick {float(np.median(cpu)):+.1f} % (median over the pairs, {cpu[0]:+.0f} .. {cpu[-1]:+.0f} %); "
+                  "targets: >= 50 k msg/s, overhead <= 10 %")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ real subprocesses talking UDP on loopback.
 
 What must hold: the killed companion's log is readable up to at most 1 s before the kill; after
 the restart it engages again only with fresh telemetry and the configured engage condition (PX4,
-engage: auto — the pilot selects OFFBOARD); a hung companion stops pinging and gets restarted.
+engage: auto — the pilot selects OFFBOARD); a brief stall costs no restart; a hung companion stops
+pinging and gets restarted.
 """
 
 from __future__ import annotations
@@ -166,6 +167,14 @@ def test_killed_restarted_and_hung_companion_under_a_supervisor(tmp_path):
         for kind in ("LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "HIGHRES_IMU"):
             got = [m.log_time_ns for m in log2.topic(f"/mavlink/in/{kind}")]
             assert got and killed_ns < min(got) < first_sp
+
+        # a brief stall (the host freezes the process for 0.6 s, as this VM does now and then): no restart
+        inst = systemd.current
+        inst["proc"].send_signal(signal.SIGSTOP)
+        time.sleep(0.6)
+        inst["proc"].send_signal(signal.SIGCONT)
+        pilot.poll(2.0)
+        assert systemd.watchdog_restarts == 0 and systemd.current is inst and inst["proc"].poll() is None
 
         # a hang (SIGSTOP: the process exists, nothing runs): no pings, the supervisor restarts it
         systemd.current["proc"].send_signal(signal.SIGSTOP)

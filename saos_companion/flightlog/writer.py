@@ -84,6 +84,24 @@ def log_file_name(directory: Path, aircraft: str, kind: str = "flight") -> Path:
     return path
 
 
+class _Bell:
+    """A wake-up for one waiting thread, cheaper to ring than ``threading.Event.set`` (a bare lock release,
+    no Python-level condition): the control loop rings it once a tick."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._lock.acquire()
+
+    def ring(self) -> None:
+        try:
+            self._lock.release()
+        except RuntimeError:          # already rung and not yet heard
+            pass
+
+    def wait(self, timeout: float) -> None:
+        self._lock.acquire(timeout=timeout)
+
+
 class FlightLog:
     """``log(topic, payload, t_ns)`` from any thread; payload a dict, or a pymavlink message (raw topics)."""
 
@@ -116,10 +134,9 @@ class FlightLog:
         self.reported_drops = 0
         self.error: str | None = None
         self.closed = False
-        self.gate = threading.Event()        # cleared while the control loop computes a tick
-        self.gate.set()
-        self.allow_until_ns: float = math.inf   # the writer's window ends here (the loop's next deadline)
-        self.wake = threading.Event()
+        self.allow_until_ns: float = math.inf   # the writer's window ends here (0: a tick runs; inf: no loop)
+        self.wake = _Bell()                  # rung by resume() when the writer waits for it, and by close()
+        self._waiting = False
         self.thread = threading.Thread(target=self._run, name="saos-log", daemon=True)
         self.thread.start()
 
@@ -136,14 +153,17 @@ class FlightLog:
         self.queue.append((topic, self.clock() if t_ns is None else t_ns, payload))
 
     def pause(self) -> None:
-        """The control loop starts a tick: the writer waits (it shares the interpreter lock with the loop)."""
-        self.gate.clear()
+        """The control loop starts a tick: the writer waits (it shares the interpreter lock with the loop).
+        A plain store, no lock: the writer reads it before each item."""
+        self.allow_until_ns = 0
 
     def resume(self, until_ns: float = math.inf) -> None:
-        """The tick is done; the writer may work until ``until_ns`` (monotonic), shortly before the next one."""
+        """The tick is done; the writer may work until ``until_ns`` (monotonic), shortly before the next one.
+        Wakes the writer if it waits (a writer that polled instead would contend for the interpreter lock
+        during the ticks)."""
         self.allow_until_ns = until_ns
-        self.gate.set()
-        self.wake.set()
+        if self._waiting:
+            self.wake.ring()
 
     def defer(self, build: Callable[..., list[tuple[str, int, Any]]], *args: Any) -> None:
         """Entries built on the writer thread: ``build(*args)`` returns (topic, t_ns, payload) items. The
@@ -267,17 +287,22 @@ class FlightLog:
             self._write("/log", t, {"timestamp": stamp(t), "level": 3, "message": f"log queue full: {n} messages "
                                     "dropped", "name": "saos-log", "file": "", "line": 0})
 
+    def _wait(self, ready: Callable[[], bool]) -> None:
+        """Until ``ready()``, or the bell (re-checked after announcing the wait, so a resume() in between is
+        not lost: it rings, and the wait returns at once)."""
+        self._waiting = True
+        try:
+            if not ready():
+                self.wake.wait(0.05)
+        finally:
+            self._waiting = False
+
+    def _window_open(self) -> bool:
+        return time.monotonic_ns() < self.allow_until_ns
+
     def _wait_for_window(self) -> None:
-        while not self.closed:
-            if not self.gate.wait(0.05):
-                continue
-            if time.monotonic_ns() < self.allow_until_ns:
-                return
-            self.gate.clear()                    # the window is over: wait for the loop's next resume()
-            if time.monotonic_ns() >= self.allow_until_ns:
-                self.gate.wait(0.05)
-                if time.monotonic_ns() < self.allow_until_ns or self.allow_until_ns == math.inf:
-                    return
+        while not self.closed and not self._window_open():
+            self._wait(self._window_open)        # the window is over: until the loop's next resume()
 
     def _run(self) -> None:
         next_flush = time.monotonic() + self.flush_s
@@ -298,8 +323,7 @@ class FlightLog:
                     self._report_drops()
                     return
                 else:                            # nothing queued: sleep until the loop's next window
-                    self.wake.wait(0.05)
-                    self.wake.clear()
+                    self._wait(lambda: bool(self.queue))
                 now = time.monotonic()
                 if now >= next_flush:
                     self._report_drops()
@@ -316,7 +340,7 @@ class FlightLog:
     def close(self) -> None:
         """Drain, write the summary, close the file (idempotent)."""
         self.allow_until_ns = math.inf
-        self.gate.set()
+        self.wake.ring()
         if self.thread.is_alive():
             self.queue.append((None, 0, None))
             self.closed = True

@@ -87,6 +87,7 @@ class Companion:
         self._received: list = []         # everything received since the last tick (the recorder's)
         self._sent: list = []             # everything sent since the last tick: (t_ns, msg)
         self._imu_arrived = False
+        self._period_error_us: float | None = None      # the running tick's (the log's, without a ring lookup)
         self._record_messages = False
         if log is not None:
             self.subscribe(LogSink(log))
@@ -237,14 +238,15 @@ class Companion:
         st = self.stats
         st.ticks += 1
         self.status = acts.record
-        t0 = time.perf_counter_ns()
-        self.recorder.tick(acts.record, acts.events, sent, lambda: self._bundle(acts))
-        if self.log is not None:
+        self.recorder.tick(acts.record, acts.events, sent)
+        if self.recorder.sinks:
+            t0 = time.perf_counter_ns()
+            self.recorder.publish(self._bundle(acts))
             st.log_us.append((time.perf_counter_ns() - t0) / 1e3)
 
     def _bundle(self, acts: Actions) -> TickBundle:
         st, ls = self.stats, self.link.stats
-        timing = (st.period_error_us[-1] if st.period_error_us else None,
+        timing = (self._period_error_us,
                   acts.record.step_ns / 1e3 if acts.record.step_ns is not None else None, st.ticks - 1, st.overruns,
                   self.log.dropped if self.log is not None else 0, ls.bytes_received, ls.bytes_sent,
                   ls.sequence_gaps, ls.bad_data)
@@ -304,7 +306,8 @@ class Companion:
                 break
             self._wait_until(deadline)
             t = time.monotonic_ns()
-            self.stats.period_error_us.append((t - deadline) / 1e3)
+            self._period_error_us = (t - deadline) / 1e3
+            self.stats.period_error_us.append(self._period_error_us)
             self.tick(t)
             done = time.monotonic_ns()
             self.stats.tick_us.append((done - t) / 1e3)
@@ -325,7 +328,8 @@ class Companion:
                 break
             self._wait_for_imu(last + watchdog)
             t = time.monotonic_ns()
-            self.stats.period_error_us.append((t - last - self.period_ns) / 1e3)
+            self._period_error_us = (t - last - self.period_ns) / 1e3
+            self.stats.period_error_us.append(self._period_error_us)
             if t - last > watchdog:
                 self.stats.overruns += 1
             lateness = t - last - self.period_ns

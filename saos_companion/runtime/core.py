@@ -72,7 +72,7 @@ class Event:
     transition: Transition | None = None    # set for the supervisor's events
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Setpoint:
     q: tuple[float, float, float, float]
     throttle: float
@@ -113,9 +113,10 @@ class SearchStatus:
     best_ned_m: tuple[float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class TickRecord:
-    """The tick as it happened: what the recorder logs and the views show (never changed afterwards)."""
+    """The tick as it happened: what the recorder logs and the views show. A new one every tick, never
+    changed afterwards (not frozen only because a frozen dataclass costs ~4 µs more to build, every tick)."""
 
     t_ns: int
     t_s: float

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Callable, Protocol
 
 from ..control.indi import MODE_NAMES
@@ -25,10 +26,11 @@ TIMING_KEYS = ("period_error_us", "step_us", "ticks", "overruns", "log_dropped",
                "link_lost", "link_bad")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class TickBundle:
     """One tick for a subscriber: the record, the loop's timing (``TIMING_KEYS``), the messages received
-    (arrival-stamped) and sent (``(t_ns, msg)``) since the last tick, and the tick's events."""
+    (arrival-stamped) and sent (``(t_ns, msg)``) since the last tick, and the tick's events. Never
+    changed once built (not frozen: that costs more to build, every tick)."""
 
     record: TickRecord
     timing: tuple
@@ -68,9 +70,8 @@ class Recorder:
         """Whether anyone takes the raw messages (else the shell does not collect them)."""
         return bool(self.sinks)
 
-    def tick(self, record: TickRecord, events: list[Event], sent_setpoint: bool, bundle: Callable[[], TickBundle]
-             ) -> None:
-        """``sent_setpoint``: the setpoint left the link; ``bundle``: built only if someone subscribed."""
+    def tick(self, record: TickRecord, events: list[Event], sent_setpoint: bool) -> None:
+        """Into the history and the event list (``sent_setpoint``: the setpoint left the link)."""
         out = record.output
         self.samples.append(record.t_s, record.state.value, record.preset,
                             MODE_NAMES.get(int(out.record.mode), "?") if out is not None else "-",
@@ -84,42 +85,54 @@ class Recorder:
                 self.on_event(e)
         if len(self.events) > EVENTS_KEPT:
             del self.events[:len(self.events) - EVENTS_KEPT // 2]
-        if self.sinks:
-            b = bundle()
-            for sink in self.sinks:
-                sink.publish(b)
+
+    def publish(self, bundle: TickBundle) -> None:
+        for sink in self.sinks:
+            sink.publish(bundle)
 
 
 # --- the channels (docs/logging.md), built off the control thread ----------------------------------
 
 def channels(b: TickBundle) -> list[tuple[str, int, Any]]:
-    """(topic, Unix ns, payload) of one tick: raw MAVLink in and out, the tick's channels, its events."""
+    """(topic, Unix ns, payload) of one tick: raw MAVLink in and out (pymavlink messages), then the tick's
+    channels and events, their payloads as functions that build the dict (so a consumer builds them one by
+    one, and can stop between two)."""
     off = b.unix_offset_ns
     r = b.record
     t = r.t_ns + off
     items: list[tuple[str, int, Any]] = [("/mavlink/in/" + rx.msg.get_type(), rx.t_ns + off, rx.msg)
                                          for rx in b.received]
     items += [("/mavlink/out/" + msg.get_type(), t_ns + off, msg) for t_ns, msg in b.sent]
-    items.append(("/supervisor", t, _supervisor_dict(r)))
-    items.append(("/loop/timing", t, dict(zip(TIMING_KEYS, b.timing))))
+    items.append(("/supervisor", t, partial(_supervisor_dict, r)))
+    items.append(("/loop/timing", t, partial(_timing_dict, b.timing)))
     inp, out = r.input, r.output
     if inp is not None:
-        items.append(("/state/input", t, _input_dict(inp)))
-        items.append(("/pose", t, _pose_dict(inp, t)))
-        items.append(("/tf", t, _tf_dict(inp, t)))
+        items.append(("/state/input", t, partial(_input_dict, inp)))
+        items.append(("/pose", t, partial(_pose_dict, inp, t)))
+        items.append(("/tf", t, partial(_tf_dict, inp, t)))
     if out is not None:
-        items.append(("/control/step", t, _step_dict(out.record, r.preset, list(r.reference_ned_m))))
+        items.append(("/control/step", t, partial(_step_dict, out.record, r.preset, list(r.reference_ned_m))))
         if r.setpoint is not None:
-            items.append(("/control/setpoint", t, _setpoint_dict(out, r.preset)))
+            items.append(("/control/setpoint", t, partial(_setpoint_dict, out, r.preset)))
     if r.search_updated:
-        s = r.search
-        items.append(("/search", t, {"state": s.state, "reference_ned_m": list(s.reference_ned_m),
-                                     "mean_cost": s.mean_cost, "steps": s.steps, "best_cost": s.best_cost,
-                                     "best_ned_m": list(s.best_ned_m)}))
+        items.append(("/search", t, partial(_search_dict, r.search)))
     for e in b.events:
-        items.append(("/log", t, {"timestamp": stamp(t), "level": LEVEL[e.level], "message": e.text,
-                                  "name": e.source, "file": "", "line": 0}))
+        items.append(("/log", t, partial(_event_dict, e, t)))
     return items
+
+
+def _timing_dict(timing: tuple) -> dict:
+    return dict(zip(TIMING_KEYS, timing))
+
+
+def _search_dict(s) -> dict:
+    return {"state": s.state, "reference_ned_m": list(s.reference_ned_m), "mean_cost": s.mean_cost, "steps": s.steps,
+            "best_cost": s.best_cost, "best_ned_m": list(s.best_ned_m)}
+
+
+def _event_dict(e: Event, t: int) -> dict:
+    return {"timestamp": stamp(t), "level": LEVEL[e.level], "message": e.text, "name": e.source, "file": "",
+            "line": 0}
 
 
 def _supervisor_dict(r: TickRecord) -> dict:
