@@ -1,0 +1,5 @@
+description: x
+changes:
+  - key: controller.rate_hz
+    value: 9
+    source: a paper

@@ -1,0 +1,5 @@
+description: x
+changes:
+  - key: sweep.referencez
+    value: 10
+    source: the paper
