@@ -6,8 +6,8 @@ addressed to it, a few it ignores) with random field values (NaN, inf, huge, den
 patterns, or plausible ones); bit-flipped, truncated, duplicated and spliced frames; and frames with
 a garbage payload but a *recomputed valid CRC* (they pass the parser, so the telemetry validation has
 to catch them). They go through a real loopback socket into a real ``Companion``: its
-``MavLink.drain`` (pymavlink's parser), ``Companion._handle`` (telemetry, RC, commands, parameters)
-and ``Companion.tick`` (supervisor, controller, setpoints); what it sends is read back from a
+``MavLink.drain`` (pymavlink's parser), ``Companion._drain`` (telemetry, RC, commands, parameters routed)
+and ``Companion.tick`` (the core: telemetry validation, commands, supervisor, controller, setpoints); what it sends is read back from a
 second socket. Checked throughout, independently of ``telemetry.py`` (the limits of docs/runtime.md):
 
 - every telemetry message that changed a stored input was valid, and every stored value is;

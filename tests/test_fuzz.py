@@ -3,7 +3,7 @@
 Seeded datagrams — random bytes, valid MAVLink 2 and 1 frames of every type the companion reads with
 random field values (NaN, inf, huge, denormal, random bits), bit-flipped, truncated, duplicated and
 spliced frames, and garbage payloads with a recomputed valid CRC — go over a real loopback socket
-into a real ``Companion`` (``MavLink.drain``, ``Companion._handle``, ``Companion.tick``). The checks
+into a real ``Companion`` (``MavLink.drain``, ``Companion._drain``, ``Companion.tick``). The checks
 are the bench's: no exception escapes, every stored input and every controller input is valid by
 docs/runtime.md's limits (checked independently of telemetry.py), every SET_ATTITUDE_TARGET on the
 wire has a finite unit quaternion and a thrust in [0, 1], and with hostile traffic only (heartbeats

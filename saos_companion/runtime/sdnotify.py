@@ -89,8 +89,9 @@ class Notifier:
 
     @property
     def ping_interval_s(self) -> float | None:
-        """How often to send WATCHDOG=1: half the timeout, as sd_watchdog_enabled(3) recommends, so
-        that one late ping does not already cost a restart. None without a watchdog."""
+        """How often to send WATCHDOG=1 at the latest: half the timeout, as sd_watchdog_enabled(3)
+        recommends, so that one late ping does not already cost a restart (the control loop's watchdog
+        pings every third, to forgive one bad interval). None without a watchdog."""
         if self.watchdog_interval_s is None:
             return None
         return self.watchdog_interval_s / 2
