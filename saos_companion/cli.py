@@ -29,6 +29,17 @@ def cmd_config_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_config_show(args: argparse.Namespace) -> int:
+    from . import bundled
+    if not args.name:
+        for kind in bundled.kinds():
+            out.print(f"{kind}: " + ", ".join(bundled.names(kind)))
+        return 0
+    path = bundled.find(args.name)
+    sys.stdout.write(path.read_text(encoding="utf-8"))      # as it is, byte for byte: to copy and edit
+    return 0
+
+
 def cmd_config_params(args: argparse.Namespace) -> int:
     out.print(_params_table("Aircraft file tunables", AircraftConfig))
     return 0
@@ -130,16 +141,30 @@ def _add_flight_setup_args(p: argparse.ArgumentParser, plant_models: Sequence[st
                    help="simulated aircraft: point_mass (default) or sixdof (rigid body + emulated autopilot)")
 
 
-def build_parser() -> argparse.ArgumentParser:
+SIMULATOR_COMMANDS = ("sitl", "sweep", "study", "demo")
+
+
+def _command(argv: Sequence[str]) -> str | None:
+    """The sub-command asked for (the top level has no options that take a value)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole command line; the simulator's tables are read only when ``command`` is one of its own,
+    so the flight path (run, preflight, log) never imports the simulator package."""
     parser = argparse.ArgumentParser(prog="saos", description="SAOS companion: switched INDI soaring control")
     parser.add_argument("--version", action="version", version=f"saos {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    config = sub.add_parser("config", help="check and document aircraft configuration files")
+    config = sub.add_parser("config", help="check, document and copy configuration files")
     config_sub = config.add_subparsers(dest="config_command", required=True)
-    check = config_sub.add_parser("check", help="validate a file and print the resolved values")
+    check = config_sub.add_parser("check", help="validate an aircraft file and print the resolved values")
     check.add_argument("file", help="aircraft YAML file, or a bundled name such as eclipson_c")
     check.set_defaults(func=cmd_config_check)
+    show = config_sub.add_parser("show", help="print a bundled file to copy and edit (no name: list them)")
+    show.add_argument("name", nargs="?", help="KIND/NAME such as companion/default, or NAME where only one kind "
+                                              "has it")
+    show.set_defaults(func=cmd_config_show)
     params = config_sub.add_parser("params", help="list every tunable with unit, range and meaning")
     params.set_defaults(func=cmd_config_params)
 
@@ -148,7 +173,10 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--aircraft", default="eclipson_c", help="aircraft file or bundled name")
     example.set_defaults(func=cmd_example)
 
-    from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES, YAW_MODES    # the SITL's own commands (light import)
+    if command in SIMULATOR_COMMANDS:
+        from sitl.plant import PLANT_MODELS as PLANT_MODEL_CHOICES, YAW_MODES    # the SITL's own (light import)
+    else:                       # parsed by their own command only: no choices needed to build them
+        PLANT_MODEL_CHOICES, YAW_MODES = None, ()
     sitl = sub.add_parser("sitl", help="the simulated autopilot over MAVLink (default), the feasible-soaring map, "
                                        "simulator tunables")
     sitl.add_argument("--config", default="default", help="SITL file or bundled name (configs/sitl)")
@@ -158,9 +186,15 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--yaw-mode", choices=(*YAW_MODES, "plant"),
                       help="6-DOF: how the emulated autopilot flies yaw (default: the flavour's own; plant: the "
                            "plant file's attitude_loop.yaw_mode)")
-    sitl.add_argument("--port", type=int, help="UDP port for the companion (default 14540)")
-    sitl.add_argument("--gcs-port", type=int, help="UDP port for a ground station (default 14550; 0: none)")
-    sitl.add_argument("--bind", help="address to listen on (default 127.0.0.1)")
+    sitl.add_argument("--port", type=int, help="UDP port the vehicle sends its offboard stream to, where the "
+                                               "companion listens (default 14540)")
+    sitl.add_argument("--gcs-port", type=int, help="UDP port the vehicle sends its ground-station stream to "
+                                                   "(default 14550; 0: none)")
+    sitl.add_argument("--local-port", type=int, help="the vehicle's own UDP port of the offboard link (default "
+                                                     "14580; 0: any free one)")
+    sitl.add_argument("--gcs-local-port", type=int, help="the vehicle's own UDP port of the ground-station link "
+                                                         "(default 18570; 0: any free one)")
+    sitl.add_argument("--bind", help="address the vehicle's sockets bind (default 127.0.0.1)")
     sitl.add_argument("--serial", action="store_true", help="serve the companion link on a pseudo-terminal (a "
                                                              "serial port; its path is printed)")
     sitl.add_argument("--loss", type=float, help="fault: packet loss [%%] each direction")
@@ -288,7 +322,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(_command(argv)).parse_args(argv)
     try:
         return args.func(args)
     except ConfigError as exc:

@@ -167,14 +167,7 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
     scenario, values = scenario_values(args)
     base = load_sweep_params(values)
     settings = resolve_settings(base, parse_vary(args.vary), values, fixed=scenario.fixed)
-    out_dir = Path(args.out) if args.out else Path(datetime.datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
-    try:   # find out before a long sweep, not after it
-        out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError([f"--out {out_dir}: cannot write there: {exc.strerror or exc}"]) from None
+    out_dir = _writable_out_dir(args, "sweep")
     runs = len(settings)
     out.print(f"scenario {scenario.name}: {runs} setting(s) x {base.references} references x {base.duration_s:g} s; "
               f"writing to {out_dir}")
@@ -269,10 +262,11 @@ def run_sitl(args, out: Console) -> int:
     import signal
 
     from .autopilot.config import load_sitl_config
-    from .autopilot.server import SitlServer
+    from .autopilot.server import SitlPortError, SitlServer
     overrides: dict[str, Any] = {}
     for key, value in (("flavour", args.flavour), ("plant_model", args.plant_model), ("yaw_mode", args.yaw_mode),
                        ("link.companion_port", args.port), ("link.gcs_port", args.gcs_port),
+                       ("link.companion_local_port", args.local_port), ("link.gcs_local_port", args.gcs_local_port),
                        ("link.companion_transport", "pty" if args.serial else None),
                        ("link.bind_host", args.bind), ("faults.loss_pct", args.loss), ("faults.latency_ms", args.latency),
                        ("faults.jitter_ms", args.jitter), ("faults.nan_pct", args.nan)):
@@ -299,16 +293,20 @@ def run_sitl(args, out: Console) -> int:
     except OSError as exc:
         if truth is not None:
             truth.close()
-        raise ConfigError([f"saos sitl: cannot open UDP port {cfg.link.companion_port} on {cfg.link.bind_host}: "
-                           f"{exc.strerror or exc}"]) from None
+        raise ConfigError([f"saos sitl: {exc}" if isinstance(exc, SitlPortError)
+                           else f"saos sitl: {exc.strerror or exc}"]) from None
     signal.signal(signal.SIGTERM, lambda *a: server.stop_event.set())
     if server.serial_path is not None:
         print(f"serial {server.serial_path}", flush=True)     # plain, first line: scripts read it
     if not args.quiet:
+        def udp(name: str, remote: int) -> str:
+            host, local = server.local_address(name)
+            return f"udp {host}:{local} -> {cfg.link.remote_host}:{remote}"
         link = (f"serial {server.serial_path} (connect e.g. {server.serial_path},921600)"
-                if server.serial_path else f"udp {cfg.link.bind_host}:{cfg.link.companion_port}")
+                if server.serial_path else f"{udp('companion', cfg.link.companion_port)} (saos run --connection "
+                                           f"udpin:{cfg.link.remote_host}:{cfg.link.companion_port})")
         out.print(f"simulated {cfg.flavour} autopilot, system {cfg.link.system_id}: companion {link}"
-                  + (f", ground station udp {cfg.link.bind_host}:{cfg.link.gcs_port}" if cfg.link.gcs_port else "")
+                  + (f", ground station {udp('gcs', cfg.link.gcs_port)}" if cfg.link.gcs_port else "")
                   + f"; {cfg.aircraft} at {list(cfg.start_ned_m)} m in {cfg.wind}, mode {server.vehicle.mode}")
         if cfg.plant_model == "sixdof":
             out.print(f"6-DOF plant; the emulated autopilot's yaw: {server.vehicle.plant_cfg.attitude_loop.yaw_mode}")
@@ -323,7 +321,8 @@ def run_sitl(args, out: Console) -> int:
     return 0
 
 
-def _study_out_dir(args: argparse.Namespace, prefix: str) -> Path:
+def _writable_out_dir(args: argparse.Namespace, prefix: str) -> Path:
+    """``--out`` or ``<prefix>-<date>-<time>``, created and checked before a long run, not after it."""
     out_dir = Path(args.out) if args.out else Path(datetime.datetime.now().strftime(f"{prefix}-%Y%m%d-%H%M%S"))
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -364,7 +363,7 @@ def run_circling_study(args: argparse.Namespace, out: Console) -> int:
         return 0
     scenario, values = _study_values(args, "BASE")
     picked = cs.parse_cases(args.cases)
-    out_dir = _study_out_dir(args, "circling-study")
+    out_dir = _writable_out_dir(args, "circling-study")
     rows: list[dict[str, Any]] = []
     duration = float(values.get("duration_s", 100.0))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f}"),
@@ -391,7 +390,7 @@ def run_gain_study(args: argparse.Namespace, out: Console) -> int:
     z_gains = gs.parse_gains(args.z_gains, "--z-gains")
     scenario, values = _study_values(args, "BASE,SAOS")
     setting = resolve_settings(load_sweep_params(values), [], values, fixed=scenario.fixed)[0]
-    out_dir = _study_out_dir(args, "gains")
+    out_dir = _writable_out_dir(args, "gains")
     configs = len(gs.plan(setting.sweep.preset_list(), setting.sweep.variants(setting.aircraft), (0,), (0,), 1, 0))
     out.print(f"scenario {scenario.name}: {len(x_gains)} x {len(z_gains)} gains x {configs} configuration(s) x "
               f"{setting.sweep.references} references x {setting.sweep.duration_s:g} s, one batch of "

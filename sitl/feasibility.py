@@ -13,6 +13,7 @@ throw: where it cannot, the point is grey too, and the map keeps the trim deflec
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,26 +99,35 @@ def compute_map(plant: PlantConfig, aero: PlantAero, wind, axis_heading_rad: flo
     return FeasibilityMap(a, h, excess, band_mps, x, y, z, elevator)
 
 
-def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), references=()) -> None:
-    """PNG of the map; ``trajectories`` are (label, along_m array, height_m array) drawn on top."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap, BoundaryNorm
+def draw_excess(ax, m: FeasibilityMap):
+    """The map's colours and its zero contour on a matplotlib axis; returns the mesh (for a colour bar)."""
+    import numpy as np
+    from matplotlib.colors import BoundaryNorm, ListedColormap
 
     band = m.band_mps
     levels = [-1.5, -1.0, -0.5, -0.25, -band, band, 0.25, 0.5, 1.0, 1.5]
     colors = ["#08306b", "#2171b5", "#6baed6", "#c6dbef", "#ffffff", "#fcbba1", "#fb6a4a", "#cb181d", "#67000d"]
     cmap = ListedColormap(colors).with_extremes(bad="#bdbdbd", under=colors[0], over=colors[-1])
     norm = BoundaryNorm(levels, cmap.N)
-    fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
     mesh = ax.pcolormesh(m.along_m, m.height_m, np.ma.masked_invalid(m.excess_mps), cmap=cmap, norm=norm,
                          shading="nearest")
-    cb = fig.colorbar(mesh, ax=ax, extend="both")
-    cb.set_label("excess updraft at zero throttle [m/s]")
     if np.isfinite(m.excess_mps).any():
         ax.contour(m.along_m, m.height_m, np.nan_to_num(m.excess_mps, nan=-9), levels=[0.0], colors="k",
                    linewidths=0.7)
+    ax.set_aspect("equal")
+    return mesh
+
+
+def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), references=()) -> None:
+    """PNG of the map; ``trajectories`` are (label, along_m array, height_m array) drawn on top."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5.2), dpi=110)
+    mesh = draw_excess(ax, m)
+    cb = fig.colorbar(mesh, ax=ax, extend="both")
+    cb.set_label("excess updraft at zero throttle [m/s]")
     for label, along, height in trajectories:
         ax.plot(along, height, lw=1.0, label=label)
     for label, along, height in references:
@@ -126,7 +136,6 @@ def draw_map(m: FeasibilityMap, path, title: str = "", trajectories=(), referenc
         ax.legend(loc="upper left", fontsize=8)
     ax.set_xlabel("position along the jet axis, upwind positive (NED x for an axis from the north) [m]")
     ax.set_ylabel("height above the floor [m]")
-    ax.set_aspect("equal")
     ax.set_title(title or "feasible soaring: white = zero-throttle hover possible; red too much, blue too little")
     fig.tight_layout()
     fig.savefig(path)
@@ -144,8 +153,11 @@ def slice_for(wind_cfg, field_) -> dict:
                     along=(outlet_along - 5.0, outlet_along), height=(0.05, p.jet_height_m + p.ramp_height_m + 0.2))
     xs, ys, zs = field_.grid.axes
     mid = (0.5 * (xs[0] + xs[-1]), 0.5 * (ys[0] + ys[-1]), zs[-1])
-    wn, we, _ = field_.components(0.0, np.array([mid[0]]), np.array([mid[1]]), np.array([0.5 * (zs[0] + zs[-1])]))
-    heading = float(np.arctan2(-we[0], -wn[0])) if np.isfinite(wn[0]) else 0.0
+    # the mean horizontal wind over the defined nodes (one sample could sit in a solid or still cell)
+    wn, we = field_.grid.vel[0], field_.grid.vel[1]
+    defined = np.isfinite(wn) & np.isfinite(we)
+    mean_n, mean_e = (float(c[defined].mean()) if defined.any() else 0.0 for c in (wn, we))
+    heading = float(np.arctan2(-mean_e, -mean_n)) if math.hypot(mean_n, mean_e) > 1e-6 else 0.0
     c, s = np.cos(heading), np.sin(heading)
     corners = [x * c + y * s for x in (xs[0], xs[-1]) for y in (ys[0], ys[-1])]
     return dict(axis_heading_rad=heading, line_point_ned=mid, along=(min(corners), max(corners)),

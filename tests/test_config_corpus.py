@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from saos_companion.cli import main
+from saos_companion import bundled
 from saos_companion.config import CONFIG_DIR, load_aircraft_config, read_yaml
 from saos_companion.runtime.config import load_companion_config
 from sitl.autopilot.config import load_sitl_config
@@ -50,7 +51,8 @@ def _command(kind: str, path: str, tmp_path: Path, key: str | None = None) -> li
         return ["run", "--config", path, "--duration", "0", "--no-view", "--no-log",
                 "--connection", "udpout:127.0.0.1:9"]
     if kind == "sitl":          # no flight: 0 s; free ports, unless the file's link section is the case
-        ports = [] if (key or "").startswith("link.") else ["--gcs-port", "0", "--port", str(_free_udp_port())]
+        ports = [] if (key or "").startswith("link.") else ["--gcs-port", "0", "--port", str(_free_udp_port()),
+                                                                     "--local-port", "0"]
         return ["sitl", "--config", path, "--duration", "0", "--quiet", *ports]
     if kind == "scenarios":     # a sweep of one short run, if a file were wrongly accepted
         return ["sweep", "--scenario", path, "--refs", "1", "--duration", "1", "--no-plots", "--out",
@@ -133,7 +135,7 @@ def test_an_empty_file_means_all_defaults(tmp_path, capsys):
 
 
 def test_every_folder_of_bundled_configs_has_a_loader():
-    assert {p.name for p in CONFIG_DIR.iterdir() if p.is_dir()} == set(LOADERS)
+    assert set(bundled.kinds()) == set(LOADERS)
 
 
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*/*.yaml")), ids=lambda p: f"{p.parent.name}/{p.name}")

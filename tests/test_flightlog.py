@@ -121,9 +121,9 @@ def test_truncated_anywhere_the_inspector_still_answers(flight_log, tmp_path, ca
 
 def test_sigkill_mid_flight_loses_at_most_a_second_and_recover_completes_it(tmp_path, capsys):
     port = free_udp_port()
-    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "60"])
+    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--local-port", "0", "--gcs-port", "0", "--quiet", "--duration", "60"])
     try:
-        run = subprocess.Popen(SAOS + ["run", "--connection", f"udpout:127.0.0.1:{port}", "--engage", "request",
+        run = subprocess.Popen(SAOS + ["run", "--connection", f"udpin:127.0.0.1:{port}", "--engage", "request",
                                        "--engage-now", "--no-view", "--log-dir", str(tmp_path)],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(7.0)
@@ -168,7 +168,7 @@ def test_nan_is_logged_as_null(tmp_path):
 
 
 def test_sitl_truth_and_sweep_runs_log_in_the_same_format(tmp_path):
-    assert main(["sitl", "--duration", "2", "--quiet", "--port", str(free_udp_port()), "--gcs-port", "0",
+    assert main(["sitl", "--duration", "2", "--quiet", "--port", str(free_udp_port()), "--local-port", "0", "--gcs-port", "0",
                  "--log", str(tmp_path / "truth.mcap")]) == 0
     truth = open_log(tmp_path / "truth.mcap")
     assert {"/truth/state", "/truth/pose"} <= set(truth.topics()) and len(truth.topic("/truth/state")) > 80

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,12 +21,14 @@ from sitl.autopilot.config import load_sitl_config
 from sitl.autopilot.server import SitlServer
 
 SAOS = [sys.executable, "-m", "saos_companion.cli"]
+SAOS_WITHOUT_SITL = [sys.executable, str(Path(__file__).with_name("without_sitl.py"))]   # (an import of sitl fails)
 
 
 def _sitl(**over):
     port = free_udp_port()
-    cfg = load_sitl_config("default", {"link.companion_port": port, "link.gcs_port": 0, **over})
-    return SitlServer(cfg).start(), f"udpout:127.0.0.1:{port}"
+    cfg = load_sitl_config("default", {"link.companion_port": port, "link.companion_local_port": 0, "link.gcs_port": 0,
+                                       **over})
+    return SitlServer(cfg).start(), f"udpin:127.0.0.1:{port}"
 
 
 def _preflight(connection, seconds=3.0, frame_check=None):
@@ -54,12 +57,13 @@ def test_preflight_passes_against_the_sitl(flavour):
 
 def test_preflight_fails_without_aoa_and_says_so(capsys):
     port = free_udp_port()
-    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--gcs-port", "0", "--quiet", "--duration", "30",
+    sitl = subprocess.Popen(SAOS + ["sitl", "--port", str(port), "--local-port", "0", "--gcs-port", "0", "--quiet", "--duration", "30",
                                     "--aoa-dropout", "0:1000"])
     try:
         time.sleep(2.0)
-        done = subprocess.run(SAOS + ["preflight", "--connect", f"udpout:127.0.0.1:{port}", "--seconds", "2",
-                                      "--no-interactive"], capture_output=True, text=True, timeout=60)
+        done = subprocess.run(SAOS_WITHOUT_SITL + ["preflight", "--connect", f"udpin:127.0.0.1:{port}", "--seconds",
+                                                   "2", "--no-interactive"], capture_output=True, text=True,
+                              timeout=60)
     finally:
         sitl.terminate()
         sitl.wait(timeout=5)

@@ -2,10 +2,13 @@
 
 ``MavLink`` talks through a real connection; ``MemoryLink`` (the same filtering, counting and
 encoding, on lists in memory, stamped by an injected clock) stands in for it where a test drives the
-companion on simulated time. Only messages from the configured autopilot system/component are passed on as telemetry; commands
-and parameter requests addressed to *our* component are passed on only from the configured
-ground-station system ids. With a signing key every message is signed and unsigned (or wrongly
-signed) ones are dropped and counted.
+companion on simulated time. Only messages from the configured autopilot system/component are passed
+on as telemetry; commands and parameter requests addressed to *our* component are passed on only from
+the configured ground-station system ids. With a signing key every message is signed and unsigned (or
+wrongly signed) ones are dropped and counted.
+Over ``udpin`` (listening where the autopilot sends, as PX4 SITL's offboard link expects) everything
+we send goes to the address the autopilot's own messages last came from: a stranger's datagram is
+parsed and counted, never answered, and cannot take the setpoint stream away.
 Everything is stamped on arrival with the monotonic clock. Garbage on the link is counted, never
 raised. Sending never blocks the loop (UDP), and a failing write is counted.
 """
@@ -81,6 +84,9 @@ class Link:
         """When the message just read arrived: now (it is read as soon as it is readable)."""
         return self.clock()
 
+    def _from_autopilot(self) -> None:
+        """The message just read came from the autopilot."""
+
     def drain(self, limit: int = 1000) -> list[Received]:
         """Everything that has arrived, stamped now (call often: the stamp is the arrival time)."""
         out = []
@@ -114,6 +120,7 @@ class Link:
                  and getattr(msg, "target_component", None) == self.cfg.source_component)
         if src_ok:
             self.stats.from_autopilot += 1
+            self._from_autopilot()
             self._count_sequence(msg.get_seq())
         elif not to_us:
             self.stats.foreign += 1
@@ -187,6 +194,8 @@ class MavLink(Link):
         except Exception as exc:   # pymavlink raises many kinds (serial, socket, value)
             raise LinkError(f"cannot open {cfg.connection!r}: {exc}") from None
         self._udp = isinstance(self.conn, mavutil.mavudp)
+        self._listening = self._udp and self.conn.udp_server
+        self._datagram_from = None      # udpin: where the datagram being parsed came from
         if self._udp and not self.conn.udp_server:
             # udpout: a connected socket takes datagrams only from the autopilot's address and port, and
             # binds only the interface that faces it (not every address of the machine)
@@ -206,6 +215,10 @@ class MavLink(Link):
     def fd(self) -> int | None:
         return getattr(self.conn, "fd", None)
 
+    def _from_autopilot(self) -> None:
+        if self._listening and self._datagram_from is not None:
+            self.conn.clients = {self._datagram_from}        # our replies: to the autopilot only
+
     def _next_message(self):
         """The next parsed message, or None. Over UDP a frame never spans datagrams: what is left of a
         broken frame when a new datagram arrives is dropped, so it cannot swallow the next valid one
@@ -216,7 +229,13 @@ class MavLink(Link):
         if msg is not None:
             self.conn.post_message(msg)
             return msg
-        data = self.conn.recv()
+        if self._listening:             # pymavlink's udpin answers every sender: we pick the autopilot
+            try:
+                data, self._datagram_from = self.conn.port.recvfrom(mavutil.UDP_MAX_PACKET_LEN)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                return None
+        else:
+            data = self.conn.recv()
         if not data:
             return None
         if self.mav.buf_len() > 0:                # a partial frame from the previous datagram
