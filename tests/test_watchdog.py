@@ -157,8 +157,12 @@ def test_the_flying_loop_pings_and_a_hung_loop_goes_silent(tmp_path):
     try:
         f = Flight("px4")
         # replace the companion's notifier with ours before its loop's first tick matters (1 s: this
-        # machine itself stalls a sleeping loop by up to ~0.25 s now and then, which the rule forgives)
-        f.comp.watchdog = LoopWatchdog(systemd.notifier(1.0), f.comp.period_ns, f.comp._status_line)
+        # machine itself stalls a sleeping loop by up to ~0.25 s now and then). This test is about a hang;
+        # the lateness rule is tested above on exact timing and under the stand-in systemd
+        # (test_supervised): here the SITL shares the companion's process and a loaded test machine can
+        # keep half the ticks late for a second, which must not count (on_time_share 0)
+        f.comp.watchdog = LoopWatchdog(systemd.notifier(1.0), f.comp.period_ns, f.comp._status_line,
+                                       on_time_share=0.0)
         assert f.wait_for(lambda: engaged(f), 8.0)
         time.sleep(2.2)
         ready, pings = systemd.times("READY=1"), systemd.times("WATCHDOG=1")
