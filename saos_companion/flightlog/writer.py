@@ -7,6 +7,13 @@ channels on first use, and every ``flush_s`` finishes the open chunk and fsyncs,
 loss costs at most about one second. ``close`` drains the queue and writes the summary (an indexed,
 complete file).
 
+A long flight is written in parts: once a part reaches ``part_bytes`` the writer finishes it (summary
+and index: a complete file of its own) and goes on in the next, ``<name>.part<N>.mcap``. Each part
+carries the same metadata and attachments and a ``part`` metadata record that names the flight, its
+index, the part before it and (written as it is finished) the part after it, so ``flightlog.reader``
+reads the chain as one flight. The writer's in-memory chunk index, which grows with every chunk
+written, is so bounded by one part.
+
 The writer shares the interpreter lock with the control loop. A loop that logs calls ``pause()`` when
 its tick starts and ``resume(until_ns)`` when it ends: the writer works only in that window, which ends
 before the next deadline, so it never holds the lock when the loop wakes up.
@@ -35,6 +42,8 @@ PROFILE = ""
 QUEUE_SIZE = 100_000
 FLUSH_S = 1.0
 CHUNK_BYTES = 64 * 1024     # small chunks: compressing one is short, so the writer leaves its window in time
+PART_BYTES = 64 * 1024 * 1024   # a new part of the log after this many bytes (bounds the index held in memory)
+PART_RECORD = "part"        # the metadata record that links the parts of one flight
 LEVEL = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 _ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
@@ -75,42 +84,59 @@ def log_file_name(directory: Path, aircraft: str, kind: str = "flight") -> Path:
     return path
 
 
+class _Bell:
+    """A wake-up for one waiting thread, cheaper to ring than ``threading.Event.set`` (a bare lock release,
+    no Python-level condition): the control loop rings it once a tick."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._lock.acquire()
+
+    def ring(self) -> None:
+        try:
+            self._lock.release()
+        except RuntimeError:          # already rung and not yet heard
+            pass
+
+    def wait(self, timeout: float) -> None:
+        self._lock.acquire(timeout=timeout)
+
+
 class FlightLog:
     """``log(topic, payload, t_ns)`` from any thread; payload a dict, or a pymavlink message (raw topics)."""
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, str]] | None = None,
                  attachments: dict[str, tuple[str, bytes]] | None = None, device: str = "saos",
-                 queue_size: int = QUEUE_SIZE, flush_s: float = FLUSH_S, clock: Callable[[], int] = time.time_ns):
-        self.path = Path(path)
+                 queue_size: int = QUEUE_SIZE, flush_s: float = FLUSH_S, clock: Callable[[], int] = time.time_ns,
+                 part_bytes: int | None = PART_BYTES):
+        """``part_bytes``: start a new linked part once a part is this big (None: one file however long)."""
+        self.path = Path(path)                 # the flight's name: its first part
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.clock = clock
-        self.file = open(self.path, "wb")
-        self.writer = Writer(self.file, compression=CompressionType.ZSTD, chunk_size=CHUNK_BYTES)
-        self.writer.start(PROFILE, f"saos-companion/{__version__}")
-        now = clock()
-        self.writer.add_metadata("foxglove", {"deviceName": device})
-        self.writer.add_metadata("build", {"saos_version": __version__, "python": platform.python_version(),
-                                           "platform": platform.platform()})
-        for name, data in (metadata or {}).items():
-            self.writer.add_metadata(name, {k: str(v) for k, v in data.items()})
-        for name, (media_type, data) in (attachments or {}).items():
-            self.writer.add_attachment(now, now, name, media_type, data)
-        self._sync()                           # header, metadata and attachments on disk first
+        self.part_bytes = part_bytes
+        self.part = 1
+        self.paths = [self.path]
+        self.flight_id = f"{self.path.stem}-{os.getpid()}-{clock()}"
+        self._metadata = {"foxglove": {"deviceName": device},
+                          "build": {"saos_version": __version__, "python": platform.python_version(),
+                                    "platform": platform.platform()},
+                          **{name: {k: str(v) for k, v in data.items()} for name, data in (metadata or {}).items()}}
+        self._attachments = dict(attachments or {})
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        self._open_part(self.path, previous="")      # header, metadata and attachments on disk first
         self.queue: deque = deque()
         self.queue_size = queue_size
         self.flush_s = flush_s
-        self.schemas: dict[str, int] = {}
-        self.channels: dict[str, int] = {}
-        self.sequence: dict[int, int] = {}
+        self.sequence: dict[str, int] = {}
         self.dropped = 0
         self.written = 0
         self.reported_drops = 0
         self.error: str | None = None
         self.closed = False
-        self.gate = threading.Event()        # cleared while the control loop computes a tick
-        self.gate.set()
-        self.allow_until_ns: float = math.inf   # the writer's window ends here (the loop's next deadline)
-        self.wake = threading.Event()
+        self.allow_until_ns: float = math.inf   # the writer's window ends here (0: a tick runs; inf: no loop)
+        self.wake = _Bell()                  # rung by resume() when the writer waits for it, and by close()
+        self._waiting = False
         self.thread = threading.Thread(target=self._run, name="saos-log", daemon=True)
         self.thread.start()
 
@@ -127,14 +153,27 @@ class FlightLog:
         self.queue.append((topic, self.clock() if t_ns is None else t_ns, payload))
 
     def pause(self) -> None:
-        """The control loop starts a tick: the writer waits (it shares the interpreter lock with the loop)."""
-        self.gate.clear()
+        """The control loop starts a tick: the writer waits (it shares the interpreter lock with the loop).
+        A plain store, no lock: the writer reads it before each item."""
+        self.allow_until_ns = 0
 
     def resume(self, until_ns: float = math.inf) -> None:
-        """The tick is done; the writer may work until ``until_ns`` (monotonic), shortly before the next one."""
+        """The tick is done; the writer may work until ``until_ns`` (monotonic), shortly before the next one.
+        Wakes the writer if it waits (a writer that polled instead would contend for the interpreter lock
+        during the ticks)."""
         self.allow_until_ns = until_ns
-        self.gate.set()
-        self.wake.set()
+        if self._waiting:
+            self.wake.ring()
+
+    def defer(self, build: Callable[..., list[tuple[str, int, Any]]], *args: Any) -> None:
+        """Entries built on the writer thread: ``build(*args)`` returns (topic, t_ns, payload) items. The
+        control loop queues one entry a tick this way (a full queue drops it and counts one)."""
+        if self.closed:
+            return
+        if len(self.queue) >= self.queue_size:
+            self.dropped += 1
+            return
+        self.queue.append(("**", 0, (build, args)))
 
     def log_many(self, items: list[tuple[str, int, Any]]) -> None:
         """Several (topic, t_ns, payload) in one queue entry: one lock round trip per control tick."""
@@ -159,6 +198,37 @@ class FlightLog:
         self.log("/tf" if topic == "/pose" else topic + "/tf",
                  {"transforms": [{"timestamp": stamp(t), "parent_frame_id": "ned", "child_frame_id": child,
                                   "translation": pos, "rotation": rot}]}, t)
+
+    # --- parts --------------------------------------------------------------------------------
+
+    def _open_part(self, path: Path, previous: str) -> None:
+        self.file = open(path, "wb")
+        self.writer = Writer(self.file, compression=CompressionType.ZSTD, chunk_size=CHUNK_BYTES)
+        self.writer.start(PROFILE, f"saos-companion/{__version__}")
+        now = self.clock()
+        for name, data in self._metadata.items():
+            self.writer.add_metadata(name, data)
+        self.writer.add_metadata(PART_RECORD, {"flight": self.flight_id, "index": str(self.part),
+                                               "previous": previous})
+        for name, (media_type, data) in self._attachments.items():
+            self.writer.add_attachment(now, now, name, media_type, data)
+        self.schemas.clear()                  # a part stands alone: its own schemas and channels
+        self.channels.clear()
+        self._sync()
+
+    def part_path(self, index: int) -> Path:
+        return self.path if index == 1 else self.path.with_name(f"{self.path.stem}.part{index}{self.path.suffix}")
+
+    def _next_part(self) -> None:
+        """Finish this part (complete, indexed, linked to the next) and go on in a new one."""
+        nxt = self.part_path(self.part + 1)
+        self.writer.add_metadata(PART_RECORD + "_next", {"flight": self.flight_id, "next": nxt.name})
+        self.writer.finish()
+        self.file.close()
+        previous = self.paths[-1].name
+        self.part += 1
+        self.paths.append(nxt)
+        self._open_part(nxt, previous)
 
     # --- writer thread ----------------------------------------------------------------------
 
@@ -187,6 +257,9 @@ class FlightLog:
         return cid
 
     def _write(self, topic: str, t_ns: int, payload: Any) -> None:
+        if topic == "**":
+            build, args = payload
+            payload, topic = build(*args), "*"
         if topic == "*":
             for item in payload:
                 self._wait_for_window()          # a control tick may have started meanwhile
@@ -196,8 +269,8 @@ class FlightLog:
             payload = payload()
         data = payload.to_dict() if topic.startswith("/mavlink/") else payload
         cid = self._channel(topic, payload)
-        seq = self.sequence.get(cid, 0) + 1
-        self.sequence[cid] = seq
+        seq = self.sequence.get(topic, 0) + 1          # per topic, counting on across parts
+        self.sequence[topic] = seq
         self.writer.add_message(cid, t_ns, encode(data), t_ns, seq & 0xFFFFFFFF)
         self.written += 1
 
@@ -214,17 +287,22 @@ class FlightLog:
             self._write("/log", t, {"timestamp": stamp(t), "level": 3, "message": f"log queue full: {n} messages "
                                     "dropped", "name": "saos-log", "file": "", "line": 0})
 
+    def _wait(self, ready: Callable[[], bool]) -> None:
+        """Until ``ready()``, or the bell (re-checked after announcing the wait, so a resume() in between is
+        not lost: it rings, and the wait returns at once)."""
+        self._waiting = True
+        try:
+            if not ready():
+                self.wake.wait(0.05)
+        finally:
+            self._waiting = False
+
+    def _window_open(self) -> bool:
+        return time.monotonic_ns() < self.allow_until_ns
+
     def _wait_for_window(self) -> None:
-        while not self.closed:
-            if not self.gate.wait(0.05):
-                continue
-            if time.monotonic_ns() < self.allow_until_ns:
-                return
-            self.gate.clear()                    # the window is over: wait for the loop's next resume()
-            if time.monotonic_ns() >= self.allow_until_ns:
-                self.gate.wait(0.05)
-                if time.monotonic_ns() < self.allow_until_ns or self.allow_until_ns == math.inf:
-                    return
+        while not self.closed and not self._window_open():
+            self._wait(self._window_open)        # the window is over: until the loop's next resume()
 
     def _run(self) -> None:
         next_flush = time.monotonic() + self.flush_s
@@ -239,12 +317,13 @@ class FlightLog:
                         if not self.closed:
                             self._wait_for_window()
                         self._write(*item)
+                        if self.part_bytes is not None and self.file.tell() >= self.part_bytes:
+                            self._next_part()
                 elif closing:
                     self._report_drops()
                     return
                 else:                            # nothing queued: sleep until the loop's next window
-                    self.wake.wait(0.05)
-                    self.wake.clear()
+                    self._wait(lambda: bool(self.queue))
                 now = time.monotonic()
                 if now >= next_flush:
                     self._report_drops()
@@ -261,7 +340,7 @@ class FlightLog:
     def close(self) -> None:
         """Drain, write the summary, close the file (idempotent)."""
         self.allow_until_ns = math.inf
-        self.gate.set()
+        self.wake.ring()
         if self.thread.is_alive():
             self.queue.append((None, 0, None))
             self.closed = True
