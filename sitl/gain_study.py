@@ -59,12 +59,13 @@ def plan(presets: Sequence[str], variants: Sequence[str], x_gains, z_gains, m: i
     groups, start = [], 0
     for i, variant in enumerate(variants):
         for preset in presets:
-            switching = preset_flags(preset).switching
-            if not switching and i > 0:
+            flags = preset_flags(preset)
+            own = flags.reduced_axes if flags.switching else "-"
+            if (not flags.switching or own) and i > 0:
                 continue
             for kz in z_gains:
                 for kx in x_gains:
-                    groups.append(Group(preset, variant if switching else "-", slice(start, start + m),
+                    groups.append(Group(preset, own or variant, slice(start, start + m),
                                         (float(kx), float(y_gain), float(kz))))
                     start += m
     return groups

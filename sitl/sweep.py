@@ -305,10 +305,11 @@ def plan_groups(presets: list[str], variants: list[str], m: int) -> list[Group]:
     groups, start = [], 0
     for i, variant in enumerate(variants):
         for preset in presets:
-            switching = preset_flags(preset).switching
-            if not switching and i > 0:
+            flags = preset_flags(preset)
+            own = flags.reduced_axes if flags.switching else "-"     # a preset with its own variant
+            if (not flags.switching or own) and i > 0:
                 continue          # the variant only matters with switching: fly the others once
-            groups.append(Group(preset, variant if switching else "-", slice(start, start + m)))
+            groups.append(Group(preset, own or variant, slice(start, start + m)))
             start += m
     return groups
 

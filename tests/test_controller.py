@@ -14,7 +14,7 @@ from saos_companion.control.effectiveness import effectiveness
 from saos_companion.control.frames import quat_from_zxy
 from saos_companion.control.indi import (MODE_FULL, MODE_REDUCED_XY, MODE_REDUCED_YZ, ControllerInput,
                                          Reference, SaosController)
-from saos_companion.control.presets import PAPER_PRESETS, PRESETS
+from saos_companion.control.presets import FLYABLE_PRESETS, PAPER_PRESETS, PRESETS
 
 CFG = load_aircraft_config("eclipson_c")
 
@@ -82,11 +82,18 @@ def test_batch_and_one_aircraft_give_the_same_results():
 
 
 def test_presets_are_the_papers_list():
-    table = {name: tuple(dataclasses.astuple(PRESETS[name])) for name in PAPER_PRESETS}
+    keys = ("aoa_limit", "drag_term", "aoa_effectiveness", "switching")
+    table = {name: tuple(getattr(PRESETS[name], k) for k in keys) for name in PAPER_PRESETS}
     assert table == {"BASE": (False, False, False, False), "AOS-A": (True, False, False, False),
                      "AOS-D": (False, True, False, False), "AOS-E": (False, False, True, False),
                      "AOS-SW": (False, False, False, True), "AOS-E-SW": (True, True, True, True)}
+    assert all(not PRESETS[n].reduced_axes and not PRESETS[n].height_float for n in PAPER_PRESETS)
     assert PRESETS["SAOS"] == PRESETS["AOS-E-SW"]
+    # the successor: SAOS's four modifications, the xy variant of its own, the bounded height float
+    f = PRESETS["SAOS-F"]
+    assert tuple(getattr(f, k) for k in keys) == (True, True, True, True)
+    assert (f.reduced_axes, f.height_float) == ("xy", True)
+    assert FLYABLE_PRESETS == (*PAPER_PRESETS, "SAOS-F")
 
 
 def hover_input(accel_down=-0.8, airspeed=10.0, aoa=0.12, theta=0.03, psi=0.0, x=0.2):
@@ -319,3 +326,58 @@ def test_per_row_gains_in_a_batch_equal_one_aircraft_configured_with_them():
             assert out.throttle[i] == pytest.approx(one.throttle, abs=1e-12)
     with pytest.raises(ValueError):
         batch.set_gains((1.0, 1.0))
+
+
+def _reduced_state(z):
+    """A hover with the thrust pinned at zero (strong updraft: the height loop asks for a descent)."""
+    return hover_input(accel_down=-2.0, aoa=0.12, x=0.3), Reference((0.0, 0.0, z), 0.0)
+
+
+@pytest.mark.parametrize("height_error", [0.05, 0.40])
+def test_saos_f_floats_the_height_within_its_band_and_weighs_it_back_beyond(height_error):
+    """SAOS-F in its reduced allocation: within the float band it is SAOS (xy), step for step; far
+    beyond it the height row carries the full problem's weight — the allocation then is the bounded
+    least-squares solution over x, y, z with thrust held at zero (checked with scipy)."""
+    from scipy.optimize import lsq_linear
+    inp, ref = _reduced_state(-2.1 - height_error)      # the aircraft flies at -2.1 m (NED)
+    f = SaosController(CFG, preset="SAOS-F")
+    xy = SaosController(CFG, preset="SAOS")
+    xy.set_reduced_axes("xy")
+    for c in (f, xy):
+        c.reset(inp)
+    for _ in range(40):
+        a, b = f.step(inp, ref), xy.step(inp, ref)
+    ra, rb = a.record, b.record
+    assert ra.mode == MODE_REDUCED_XY and rb.mode == MODE_REDUCED_XY
+    if height_error < CFG.controller.switching.height_float_m:
+        assert ra.du[:2] == pytest.approx(rb.du[:2], abs=1e-12)
+        return
+    w = CFG.controller.wls
+    G = np.array(ra.G, dtype=float)
+    thrust_zero = -ra.thrust_filt_mps2
+    v = np.array(ra.v_mps2, dtype=float) - G[:, 2] * thrust_zero
+    wv = np.array([w.reduced_wv[0], w.reduced_wv[1], w.reduced_wv[0] * w.wv[2] / w.wv[0]])
+    pref = np.array([-ra.roll_filt_rad, -ra.pitch_filt_rad])
+    A = np.vstack([w.gamma * np.diag(wv) @ G[:, :2], np.diag(w.reduced_wu)])
+    rhs = np.concatenate([w.gamma * wv * v, np.asarray(w.reduced_wu) * pref])
+    sol = lsq_linear(A, rhs, bounds=(np.array(ra.du_lo[:2], float), np.array(ra.du_hi[:2], float)),
+                     method="bvls", tol=1e-15, lsmr_tol=None)
+    assert ra.du[:2] == pytest.approx(sol.x, abs=1e-9)
+    assert abs(ra.du[1] - rb.du[1]) > 1e-4          # and it is not the xy solution any more
+
+
+def test_saos_f_keeps_its_own_variant_and_hands_back_the_configured_one():
+    batch = SaosController(CFG, batch_size=3, preset="SAOS")
+    batch.set_reduced_axes("yz")
+    batch.set_preset("SAOS-F", rows=[1])
+    inp = ControllerInput([np.full(3, v) for v in (0.3, -0.1, -2.1)], [np.full(3, v) for v in (0.1, 0.05, 0.0)],
+                          [np.full(3, v) for v in (0.3, 0.0, -2.0)], [np.full(3, c) for c in quat_from_zxy(0.01, 0.03, 0.0)],
+                          np.full(3, 10.0), np.full(3, 0.12), np.ones(3, bool))
+    ref = Reference((np.zeros(3), np.zeros(3), np.full(3, -2.2)), np.zeros(3))
+    batch.reset(inp)
+    for _ in range(20):
+        out = batch.step(inp, ref)
+    assert out.record.mode.tolist() == [MODE_REDUCED_YZ, MODE_REDUCED_XY, MODE_REDUCED_YZ]
+    batch.set_preset("SAOS", rows=[1])
+    out = batch.step(inp, ref)
+    assert out.record.mode.tolist() == [MODE_REDUCED_YZ] * 3

@@ -29,3 +29,14 @@ def test_the_bundled_controller_polar_is_the_plants_wing(name):
     # and the stall is the wing's: the model's lift peaks within half a degree of the plant's
     fine = np.radians(np.arange(0.0, 25.0, 0.05))
     assert abs(np.degrees(fine[np.argmax(model.lift(fine, NUMPY)[0])]) - np.degrees(wing.alpha_stall_rad)) < 0.5
+
+
+@pytest.mark.parametrize("name", ["eclipson_c", "seal_g1500"])
+def test_the_aoa_limit_sits_below_the_simulated_stall_by_the_vanes_largest_error(name):
+    """The paper sets the AoA limit from the stall angle measured on the aircraft; the bundled files
+    take the simulated wing's, less the vane's maximum error (2.1 deg, paper §III-A)."""
+    import math
+    c = load_aircraft_config(name).controller
+    stall = plant_aero(load_plant_config(name), name).alpha_stall_rad
+    assert math.degrees(stall - c.critical_aoa_rad) == pytest.approx(2.0, abs=0.15)
+    assert c.aoa_model_max_rad > stall       # the model is not clamped below the stall

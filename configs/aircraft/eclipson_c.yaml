@@ -44,7 +44,9 @@ controller:
   max_bank_deg: 30
   pitch_min_deg: -30
   pitch_max_deg: 15
-  critical_aoa_rad: 0.25          # SOARING_CRITICAL_AOA
+  critical_aoa_deg: 12.0          # the simulated wing's stall (14.0 deg) less the vane's largest error, 2.1 deg
+                                  # (paper §III-A); the original's SOARING_CRITICAL_AOA 0.25 rad was set for
+                                  # the real aircraft, above its own fitted stall (11.8 deg)
   aoa_model_min_rad: -0.51
   aoa_model_max_rad: 0.34         # SOARING_MAX_AOA (default)
   vane_min_airspeed_mps: 6.3

@@ -42,9 +42,11 @@ controller:
   max_bank_deg: 30
   pitch_min_deg: -30
   pitch_max_deg: 10
-  critical_aoa_rad: 0.1396        # 8 deg
+  critical_aoa_deg: 11.0          # the simulated wing's stall (13.1 deg) less the vane's largest error, 2.1 deg
+                                  # (paper §III-A); the original's 8 deg was set for the real aircraft
   aoa_model_min_rad: -0.51
-  aoa_model_max_rad: 0.17         # SOARING_MAX_AOA 10 deg
+  aoa_model_max_rad: 0.34         # the model's range through the stall (the original's SOARING_MAX_AOA 0.17 rad
+                                  # froze its model below the simulated wing's stall, where it hovers at low wind)
   vane_min_airspeed_mps: 6.3
   aoa_limit_min_airspeed_mps: 7.0
   wls:

@@ -129,10 +129,10 @@ class SaosController:
         self.q_over_m = config.airframe.dynamic_pressure_coefficient / mass
         self.thrust_max = config.airframe.thrust_max_specific_mps2
         self.flags: dict[str, Any] = {}
+        self.use_xy: Any = self._full(self.p.switching.reduced_axes == "xy")   # the configured variant
         self.set_preset(preset or self.p.preset)
         self.position_gain: list[Any] = [self._full(k) for k in self.p.position_gain_per_s]
         self.speed_gain: list[Any] = [self._full(k) for k in self.p.speed_gain_per_s]
-        self.use_xy: Any = self._full(self.p.switching.reduced_axes == "xy")
         self.bank: LowPassBank | None = None
         self.motor: Any = self._full(0.0)
         self.reduced_prev: Any = self._full(False)
@@ -158,9 +158,13 @@ class SaosController:
         if self.batch and rows is not None:
             mask = np.zeros(self.n, dtype=bool)
             mask[rows] = True
-        for key in ("aoa_limit", "drag_term", "aoa_effectiveness", "switching"):
+        for key in ("aoa_limit", "drag_term", "aoa_effectiveness", "switching", "height_float"):
             current = self.flags.get(key, self._full(False))
             self.flags[key] = _flag_value(getattr(flags, key), mask, current, self.batch)
+        # a preset with its own reduced variant overrides the configured one while it flies
+        for key, value in (("axes_fixed", bool(flags.reduced_axes)), ("axes_fixed_xy", flags.reduced_axes == "xy")):
+            current = self.flags.get(key, self._full(False))
+            self.flags[key] = _flag_value(value, mask, current, self.batch)
 
     def set_gains(self, position_per_s: Sequence[Any] | None = None, speed_per_s: Sequence[Any] | None = None,
                   rows: Any = None) -> None:
@@ -330,9 +334,11 @@ class SaosController:
         du = list(full.du)
         mode: Any = xp.where(reduced, 0, 0)
         iterations = full.iterations
+        use_xy = xp.where(fl["axes_fixed"], fl["axes_fixed_xy"], self.use_xy)
+        floating = reduced & fl["height_float"] & use_xy
         if xp.any(reduced):
             du_t_zero = -thrust_f
-            (rows_a, rows_b), (va, vb) = reduced_rows(G, v, self.use_xy, xp)
+            (rows_a, rows_b), (va, vb) = reduced_rows(G, v, use_xy, xp)
             va = va - rows_a[2] * du_t_zero
             vb = vb - rows_b[2] * du_t_zero
             red = solve_wls([[rows_a[0], rows_a[1]], [rows_b[0], rows_b[1]]], [va, vb], w.reduced_wv,
@@ -342,8 +348,21 @@ class SaosController:
             self.status_reduced = [xp.where(reduced, s, 0) for s in red.status]
             du = [xp.where(reduced, red.du[0], du[0]), xp.where(reduced, red.du[1], du[1]),
                   xp.where(reduced, du_t_zero, du[2])]
-            mode = xp.where(reduced, xp.where(self.use_xy, MODE_REDUCED_XY, MODE_REDUCED_YZ), MODE_FULL)
+            mode = xp.where(reduced, xp.where(use_xy, MODE_REDUCED_XY, MODE_REDUCED_YZ), MODE_FULL)
             iterations += red.iterations
+            if xp.any(floating):
+                # Bounded height float: the xy problem plus the height row, whose weight is zero while
+                # the height has floated less than height_float_m from the reference and grows to the
+                # full problem's (relative to x) over height_float_ramp_m more: the aircraft settles
+                # where zero throttle balances the updraft if that is near, and comes back if not.
+                excess = (xp.abs(err[2]) - sw.height_float_m) / sw.height_float_ramp_m
+                w_z = w.reduced_wv[0] * (w.wv[2] / max(w.wv[0], 1e-12)) * xp.clip(excess, 0.0, 1.0)
+                rows3 = [[G[i][0], G[i][1]] for i in range(3)]
+                v3 = [v[i] - G[i][2] * du_t_zero for i in range(3)]
+                fl3 = solve_wls(rows3, v3, [w.reduced_wv[0], w.reduced_wv[1], w_z], w.reduced_wu, w.gamma,
+                                pref[:2], lo[:2], hi[:2], xp, anchor=res.anchor_active_set, needed=floating)
+                du = [xp.where(floating, fl3.du[0], du[0]), xp.where(floating, fl3.du[1], du[1]), du[2]]
+                iterations += fl3.iterations
         self.reduced_time_s = xp.where(ok, xp.where(reduced, self.reduced_time_s + self.dt, 0.0),
                                        self.reduced_time_s)
         self.reduced_prev = xp.where(ok, reduced, self.reduced_prev)

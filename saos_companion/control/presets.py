@@ -27,6 +27,9 @@ class FeatureFlags:
     drag_term: bool = False          # dD/dalpha in the pitch column of G
     aoa_effectiveness: bool = False  # L, dL/dalpha, dD/dalpha from the AoA polar (else pitch model)
     switching: bool = False          # reduced 2-axis allocation when thrust pins at zero
+    reduced_axes: str = ""           # the preset's own reduced variant ("xy"/"yz"); "": the aircraft file's
+    height_float: bool = False       # reduced xy problem keeps the height row, weighted by how far the
+                                     # height has floated beyond switching.height_float_m
 
 
 PRESETS: dict[str, FeatureFlags] = {
@@ -38,8 +41,12 @@ PRESETS: dict[str, FeatureFlags] = {
     "AOS-E-SW": FeatureFlags(aoa_limit=True, drag_term=True, aoa_effectiveness=True, switching=True),
 }
 PRESETS["SAOS"] = PRESETS["AOS-E-SW"]
+# Beyond the paper (docs/controller.md "SAOS-F"): SAOS with the xy variant and a bounded height float.
+PRESETS["SAOS-F"] = FeatureFlags(aoa_limit=True, drag_term=True, aoa_effectiveness=True, switching=True,
+                                 reduced_axes="xy", height_float=True)
 
 PAPER_PRESETS = ("BASE", "AOS-A", "AOS-D", "AOS-E", "AOS-SW", "AOS-E-SW")
+FLYABLE_PRESETS = (*PAPER_PRESETS, "SAOS-F")     # what the runtime switches between, in this order
 
 
 def preset_flags(name: str) -> FeatureFlags:
