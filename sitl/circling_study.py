@@ -93,13 +93,16 @@ CASES: list[Case] = [
          {"sim.plant_model": "sixdof"}),
     Case("ramp foot 2.0 m from the outlet", {"wind.ojf_ramp.ramp_foot_m": 2.0},
          "no source (the facility drawing is not public): room for the jet core ahead of the ramp"),
-    Case("controller polar fitted to the plant", {"aircraft.aero.aoa_scale": 1.39, "aircraft.aero.cl_scale": 0.9,
-                                                  "aircraft.aero.cl_offset": 0.0},
-         "paper §III-C: the spline fitted to the aircraft flown (BASE does not use it; the AoA presets do)"),
+    Case("the original's polar scales", {"aircraft.aero.aoa_scale": 0.9, "aircraft.aero.aoa_offset_deg": 0.0,
+                                         "aircraft.aero.cl_scale": 0.6, "aircraft.aero.cl_offset": 0.1,
+                                         "aircraft.aero.cd_scale": 0.6, "aircraft.aero.cd_offset": 0.0,
+                                         "aircraft.aero.induced_drag_factor": 0.0},
+         "SPLINE_AOA_SCALE 0.9, SPLINE_CL_SCALE 0.6, SPLINE_CL_OFFSET 0.1, SPLINE_CD_SCALE 0.6 of the Eclipson's "
+         "OJF airframe, meant for the original's own spline (BASE does not use the polar; the AoA presets do)"),
     Case("starts at the reference", {}, "paper §VI-A: the MAV was positioned at the reference before the "
          "controllers were compared", {"initial": "trim"}),
     Case("the circling scenario", {}, "configs/scenarios/circling.yaml: the measured speed, references in the "
-         "feasible band, starts at the reference, the propeller's thrust, the fitted polar", scenario="circling"),
+         "feasible band, starts at the reference, the propeller's thrust", scenario="circling"),
 ]
 
 COLUMNS = ("case", "preset", "variant", "runs", "converged_pct", "diverged_pct", "circling_pct", "circled_pct",
@@ -170,9 +173,13 @@ def run_cases(cases: list[Case], sweep_values: dict[str, Any], options=None, pro
     return rows, outcome
 
 
-def run_case(case: Case, sweep_values: dict[str, Any], options=None) -> list[dict[str, Any]]:
-    """Every chosen preset for one case; one dict per row of the table."""
-    rows, _ = run_cases([case], sweep_values, options)
+def run_case(case: Case, sweep_values: dict[str, Any], progress: Callable[[float], None] | None = None,
+             options=None) -> list[dict[str, Any]]:
+    """Every chosen preset for one case; one dict per row of the table (``progress``: simulated
+    seconds of the case's runs so far; ``options``: the runner's, default in this process)."""
+    duration = float({**sweep_values, **case.sweep}.get("duration_s", 100.0))
+    bar = (lambda done, total, part: progress(duration * (done + part) / max(total, 1))) if progress else None
+    rows, _ = run_cases([case], sweep_values, options, bar)
     return rows[0] or []
 
 

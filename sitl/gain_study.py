@@ -60,12 +60,13 @@ def plan(presets: Sequence[str], variants: Sequence[str], x_gains, z_gains, m: i
     groups, start = [], 0
     for i, variant in enumerate(variants):
         for preset in presets:
-            switching = preset_flags(preset).switching
-            if not switching and i > 0:
+            flags = preset_flags(preset)
+            own = flags.reduced_axes if flags.switching else "-"
+            if (not flags.switching or own) and i > 0:
                 continue
             for kz in z_gains:
                 for kx in x_gains:
-                    groups.append(Group(preset, variant if switching else "-", slice(start, start + m),
+                    groups.append(Group(preset, own or variant, slice(start, start + m),
                                         (float(kx), float(y_gain), float(kz))))
                     start += m
     return groups
@@ -102,8 +103,8 @@ def run_gain_map(setting, x_gains, z_gains, options=None, progress=None, on_piec
         n = max(int(cls.size), 1)
         keep = ~m["diverged"][sl]
         circ = circling_row(m, sl)
-        with np.errstate(all="ignore"):
-            thr = float(np.nanmean(m["mean_throttle"][sl][keep])) if keep.any() else math.nan
+        thr_runs = m["mean_throttle"][sl][keep]
+        thr = float(np.nanmean(thr_runs)) if np.isfinite(thr_runs).any() else math.nan
         cells.append({"preset": g.preset, "variant": g.variant, "x_gain_per_s": g.position_gain_per_s[0],
                       "z_gain_per_s": g.position_gain_per_s[2], "runs": int(cls.size),
                       **{f"{c}_pct": 100.0 * float((cls == c).sum()) / n for c in SHARES},

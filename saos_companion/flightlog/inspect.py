@@ -93,7 +93,9 @@ def summarise(log: LogFile) -> dict[str, Any]:
     steps = log.topic("/control/step")
     modes = _durations(_t(log, steps), [m.data["mode"] for m in steps])
     events = [(m.log_time_ns / 1e9 - t0, m.data.get("message", "")) for m in log.topic("/log")]
-    failsafes = [e for e in events if "-> FAILSAFE" in e[1]]
+    failsafes = [(m.log_time_ns / 1e9 - t0, f"{before['state']} -> FAILSAFE: {m.data['reason']}")
+                 for before, m in zip((p.data for p in sup), sup[1:])
+                 if m.data["state"] == "FAILSAFE" and before["state"] != "FAILSAFE"]
     timing = log.topic("/loop/timing")
     period = np.array([m.data["period_error_us"] for m in timing if m.data["period_error_us"] is not None], float)
     return {
@@ -104,6 +106,7 @@ def summarise(log: LogFile) -> dict[str, Any]:
         "log_dropped": timing[-1].data.get("log_dropped") if timing else None,
         "period_error_p99_us": float(np.percentile(np.abs(period), 99)) if period.size else math.nan,
         "metadata": log.metadata, "attachments": {k: len(v[1]) for k, v in log.attachments.items()},
+        "parts": [p.name for p in log.parts], "missing_parts": list(log.missing_parts),
     }
 
 
