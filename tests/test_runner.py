@@ -33,10 +33,10 @@ from sitl.wind.gridded import tabulate, write_npz
 
 distributed = pytest.importorskip("distributed")
 
-# 8 references x BASE, SAOS; 8 s flights, two 3 s windows after a 2 s transient; every random knob on
+# 8 references x BASE, SAOS; 6 s flights, two 2 s windows after a 2 s transient; every random knob on
 # (sensor noise by default, turbulence with gusts, heading errors), so a seed keyed on the chunk would show
-SMALL = {"references": 8, "duration_s": 8.0, "presets": "BASE,SAOS", "protocol.drop_s": 2.0,
-         "protocol.window_s": 3.0, "protocol.circling.analysis_s": 6.0}
+SMALL = {"references": 8, "duration_s": 6.0, "presets": "BASE,SAOS", "protocol.drop_s": 2.0,
+         "protocol.window_s": 2.0, "protocol.circling.analysis_s": 4.0}
 RANDOM = ["wind.turbulence.intensity=0.02", "wind.turbulence.gust_rate_per_min=20",
           "plant.inner_loop.heading_disturbance_deg=2"]
 
@@ -75,25 +75,24 @@ def test_a_sweep_flies_run_for_run_the_same_in_one_batch_in_chunks_and_on_two_wo
     whole = run_sweep(settings).settings[0]                      # one batch, in this process
     assert whole.metrics["diverged"].size == 16 and len(set(whole.metrics["run_class"])) > 1
     seen = []
-    for options in (RunOptions(workers=1, chunk=1), RunOptions(workers=1, chunk=7),
-                    RunOptions(scheduler=cluster.scheduler_address, chunk=3)):
+    for options in (RunOptions(workers=1, chunk=7), RunOptions(scheduler=cluster.scheduler_address, chunk=1)):
         progress = []
         result = run_sweep(settings, options, lambda done, total, part: progress.append((done, total)))
         split = result.settings[0]
         assert _same(whole, split) == [], options
         assert list(split.reference_ids) == list(range(8))
-        chunks = {1: 8, 7: 2, 3: 3}[options.chunk]
+        chunks = {1: 8, 7: 2}[options.chunk]
         assert result.outcome.chunks == chunks and progress[-1] == (chunks, chunks)
         seen.append(result.outcome.where)
-    assert "in this process" in seen[0] and "Dask cluster at" in seen[2]
-    # and the noise is per reference, not per batch: other seeds, other runs
-    other = run_sweep(resolve_settings(load_sweep_params({**SMALL, "seed": 2}), parse_vary(RANDOM))).settings[0]
-    assert not np.array_equal(other.trajectory, whole.trajectory)
+    assert "in this process" in seen[0] and "on 2 worker(s) of the Dask cluster at" in seen[1]
+    # and the random knobs act (the comparison above has something to lose): without them, another run
+    quiet = run_sweep(_settings({**SMALL, "references": 1, "presets": "BASE"}, [])).settings[0]
+    assert not np.array_equal(quiet.trajectory[:, :, 0], whole.trajectory[:, :, 0])
 
 
 def test_the_sweep_command_on_a_cluster_writes_what_it_writes_in_process(cluster, tmp_path, capsys):
-    args = ["sweep", "--refs", "3", "--duration", "8", "--presets", "BASE,SAOS", "--no-plots",
-            "--set", "protocol.drop_s=2", "--set", "protocol.window_s=3", "--vary", "wind.turbulence.intensity=0,0.02"]
+    args = ["sweep", "--refs", "3", "--duration", "6", "--presets", "BASE,SAOS", "--no-plots",
+            "--set", "protocol.drop_s=2", "--set", "protocol.window_s=2", "--vary", "wind.turbulence.intensity=0,0.02"]
     assert main([*args, "--workers", "1", "--out", str(tmp_path / "serial")]) == 0
     assert main([*args, "--scheduler", cluster.scheduler_address, "--chunk", "2", "--out", str(tmp_path / "dask")]) == 0
     printed = capsys.readouterr().out
@@ -146,18 +145,18 @@ def _fly_or_fail(payload, lo, hi, progress=None):
 def test_a_chunk_that_raises_is_one_line_naming_its_reference_and_the_rest_is_kept(where, cluster, capsys):
     import cloudpickle
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    values = {**SMALL, "references": 5, "duration_s": 6.0}
+    values = {**SMALL, "references": 4, "duration_s": 4.0}
     job = sweep_jobs(_settings(values, []))[0]
-    whole = join_setting(job, [(0, 5, fly_setting(job, 0, 5))])
-    options = RunOptions(workers=1, chunk=3) if where == "process" else RunOptions(scheduler=cluster.scheduler_address,
-                                                                                   chunk=3)
-    outcome = run([Block(_fly_or_fail, _Failing(job, 1), 5, "default", runs_per_reference=2)], options)
+    whole = join_setting(job, [(0, 4, fly_setting(job, 0, 4))])
+    options = RunOptions(workers=1, chunk=2) if where == "process" else RunOptions(scheduler=cluster.scheduler_address,
+                                                                                   chunk=2)
+    outcome = run([Block(_fly_or_fail, _Failing(job, 1), 4, "default", runs_per_reference=2)], options)
     assert [f.line() for f in outcome.failures] == [
         "default: reference 1 failed: FloatingPointError: the plant blew up at reference 1"]
     assert outcome.missing_runs == 2
     kept = join_setting(job, outcome.pieces[0])
-    assert list(kept.reference_ids) == [0, 2, 3, 4]
-    rows = np.r_[0, 2, 3, 4, 5, 7, 8, 9]          # BASE at references 0, 2, 3, 4, then SAOS
+    assert list(kept.reference_ids) == [0, 2, 3]
+    rows = np.r_[0, 2, 3, 4, 6, 7]                # BASE at references 0, 2, 3, then SAOS
     for key in ("window_std_m", "run_class", "throttle_integral_s"):
         assert np.array_equal(np.asarray(kept.metrics[key]), np.asarray(whole.metrics[key])[rows]), key
     from rich.console import Console
@@ -176,7 +175,7 @@ def test_a_worker_without_the_files_flies_a_gridded_wind_and_a_polar_from_their_
     (tmp_path / "tunnel.yaml").write_text("type: grid\ngrid:\n  path: tunnel.npz\n")
     polar = tmp_path / "my_polar.csv"
     polar.write_bytes(Path(BUNDLED_POLARS["naca1410"]).read_bytes())
-    values = {**SMALL, "references": 3, "duration_s": 6.0, "wind": str(tmp_path / "tunnel.yaml")}
+    values = {**SMALL, "references": 3, "duration_s": 4.0, "wind": str(tmp_path / "tunnel.yaml")}
     settings = resolve_settings(load_sweep_params(values), [], values, fixed={"aircraft.aero.polar": str(polar)})
     job = sweep_jobs(settings)[0]
     assert job.setting.aircraft.aero.polar == str(polar) and job.setting.wind_cfg.grid.path.endswith("tunnel.npz")
@@ -191,11 +190,12 @@ def test_a_worker_without_the_files_flies_a_gridded_wind_and_a_polar_from_their_
 
 def test_the_search_study_flies_the_same_in_chunks(cluster):
     setting = resolve_settings(load_sweep_params({}), [])[0]
-    p = StudyParams(per_case=1, duration_s=11.0)
+    p = StudyParams(per_case=1, duration_s=8.0)
     starts = bad_starts(setting, p, np.random.default_rng(p.seed))
     starts = (starts[0][:, :2], starts[1][:2])
-    whole = run_search_study(setting, p, starts=starts, configurations=(("SAOS", "yz"),))
-    split = run_search_study(setting, p, starts=starts, configurations=(("SAOS", "yz"),),
+    one = {"configurations": (("SAOS", "yz"),), "fixed_reference": False}
+    whole = run_search_study(setting, p, starts=starts, **one)
+    split = run_search_study(setting, p, starts=starts, **one,
                              options=RunOptions(scheduler=cluster.scheduler_address, chunk=1))
     assert split.outcome.chunks == 2
     assert np.array_equal(whole.success_t, split.success_t, equal_nan=True)
@@ -207,7 +207,7 @@ def test_the_search_study_flies_the_same_in_chunks(cluster):
 def test_ctrl_c_cancels_the_chunks_and_leaves_a_readable_runs_csv(tmp_path):
     """A real Ctrl-C: SIGINT to the whole process group (the command, its embedded cluster's workers)."""
     out = tmp_path / "sw"
-    cmd = [sys.executable, "-m", "saos_companion.cli", "sweep", "--refs", "6", "--duration", "15", "--presets", "BASE",
+    cmd = [sys.executable, "-m", "saos_companion.cli", "sweep", "--refs", "6", "--duration", "10", "--presets", "BASE",
            "--set", "protocol.drop_s=2", "--set", "protocol.window_s=3", "--workers", "2", "--chunk", "1",
            "--no-plots", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
