@@ -3,7 +3,7 @@
 Prints, in one run on this machine:
 1. the full default ablation (6 presets x 300 references x 100 s, 1800 runs, point mass) flown with 1
    worker (in this process, one batch) and with 2 and 4 worker processes of an embedded LocalCluster
-   (default split: two chunks per worker), wall time (with the cluster's start-up), throughput in
+   (default split: one chunk per worker), wall time (with the cluster's start-up), throughput in
    simulated run-seconds per wall second, the speed-up against 1 worker (target: >= 1.35x with 2
    workers on the 2-core machine), and whether every run came out identical to the one-batch run;
 2. the Dask overhead per chunk: the round trip of chunks that do nothing (scheduling, the payload
@@ -56,7 +56,7 @@ def main() -> None:
     ap.add_argument("--refs", type=int, default=300)
     ap.add_argument("--duration", type=float, default=100.0)
     ap.add_argument("--workers", default="1,2,4", help="worker processes to time (1: in process, no Dask)")
-    ap.add_argument("--sizes", default="300,150,75,38,19,10", help="references per chunk to time alone")
+    ap.add_argument("--sizes", default="300,150,75,38,19,10,5", help="references per chunk to time alone")
     ap.add_argument("--noop-chunks", type=int, default=40)
     args = ap.parse_args()
     console = Console(width=160)
@@ -155,8 +155,8 @@ def main() -> None:
                             f"{1000 * cost[c][0] / (6 * c):.1f} ms", f"{cost[c][0] / (whole * c / args.refs):.2f}x")
     console.print(sizes_table)
 
-    # projection: k idle cores, default split (two chunks per core: chunks of M / 2k references), each
-    # core flies its chunks one after the other; a chunk's CPU cost interpolated in its size
+    # projection: k idle cores, default split (one chunk per core: M / k references), a chunk's CPU
+    # cost interpolated in its size
     ks = np.array(sorted(cost))
     vs = np.array([cost[k][0] for k in ks])
     start = max(o.startup_s for _, o, _, _ in flown.values())
@@ -165,7 +165,7 @@ def main() -> None:
     for col in ("cores k", "references per chunk", "chunks", "wall", "speed-up against 1 core"):
         proj.add_column(col, justify="right")
     for k in (1, 2, 4, 8, 16, 32, 64):
-        per = max(math.ceil(args.refs / (2 * k)), 1) if k > 1 else args.refs
+        per = max(math.ceil(args.refs / k), 1)
         chunks = math.ceil(args.refs / per)
         c_cost = float(np.interp(per, ks, vs)) if per >= ks[0] else float(vs[0])
         wall = (start if k > 1 else 0.0) + math.ceil(chunks / k) * (c_cost + per_chunk_ms / 1000.0)

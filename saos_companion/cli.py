@@ -146,8 +146,8 @@ def _add_runner_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, help="worker processes of the embedded Dask cluster (default: one per "
                                                "core; 1: in this process, without Dask)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786", help="fly on an existing Dask cluster (see docs/sitl.md)")
-    p.add_argument("--chunk", type=int, metavar="N", help="references per chunk, each one batch (default: about two "
-                                                          "chunks per worker)")
+    p.add_argument("--chunk", type=int, metavar="N", help="references per chunk, each one batch (default: one chunk "
+                                                          "per worker)")
 
 
 SIMULATOR_COMMANDS = ("sitl", "sweep", "study", "demo")

@@ -140,7 +140,9 @@ def case_job(case: Case, sweep_values: dict[str, Any]):
         sc = load_scenario(case.scenario)
         fixed = {**sc.fixed, **fixed}
         values = {**sweep_values, **sc.sweep, **case.sweep}
-    return sweep_jobs(resolve_settings(load_sweep_params(values), [], values, fixed=fixed))[0]
+    job = sweep_jobs(resolve_settings(load_sweep_params(values), [], values, fixed=fixed))[0]
+    job.record_trajectory = False               # the rows need the metrics only
+    return job
 
 
 def case_rows(case: Case, sr) -> list[dict[str, Any]]:
@@ -169,7 +171,7 @@ def run_cases(cases: list[Case], sweep_values: dict[str, Any], options=None, pro
                 on_case(b, rows[b])
 
     outcome = run([job.block(case.name) for case, job in zip(cases, jobs)], options or RunOptions(workers=1),
-                  progress=progress, on_block=block_done)
+                  progress=progress, on_block=block_done, keep=False)
     return rows, outcome
 
 

@@ -67,7 +67,10 @@ def case_jobs(values: dict[str, Any], sweep_values: dict[str, Any]) -> list[Any]
     from .sweep import load_sweep_params, resolve_settings, sweep_jobs
     scoped = [(k, [v]) for k, v in values.items()]
     base = load_sweep_params(sweep_values)
-    return sweep_jobs(resolve_settings(base, scoped + [("sweep.sim.plant_model", list(PLANTS))], sweep_values))
+    jobs = sweep_jobs(resolve_settings(base, scoped + [("sweep.sim.plant_model", list(PLANTS))], sweep_values))
+    for job in jobs:
+        job.record_trajectory = False           # the rows need the metrics only
+    return jobs
 
 
 def setting_rows(name: str, sr) -> list[dict[str, Any]]:
@@ -99,7 +102,7 @@ def run_cases(picked: list[int], sweep_values: dict[str, Any], options=None, pro
                 on_rows([r for k in sorted(rows) for r in rows[k]])
 
     blocks = [job.block(f"{name} / {job.setting.sweep.sim.plant_model}") for name, job in zip(names, jobs)]
-    outcome = run(blocks, options or RunOptions(workers=1), progress=progress, on_block=block_done)
+    outcome = run(blocks, options or RunOptions(workers=1), progress=progress, on_block=block_done, keep=False)
     return [r for k in sorted(rows) for r in rows[k]], outcome
 
 
@@ -230,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, help="worker processes of the embedded Dask cluster (default: one "
                         "per core; 1: in this process)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:8786", help="fly on an existing Dask cluster")
-    parser.add_argument("--chunk", type=int, metavar="N", help="references per chunk (default: about two per worker)")
+    parser.add_argument("--chunk", type=int, metavar="N", help="references per chunk (default: one chunk per worker)")
     parser.add_argument("--out", default="fidelity", help="output folder (default %(default)s)")
     parser.add_argument("--mechanism", action="store_true", help="instead of the cases: how a heading error turns "
                         "into roll and lateral drift on each plant (regressions on the sideslip)")

@@ -51,7 +51,10 @@ Fly = Callable[..., Any]                       # fly(payload, lo, hi, progress=N
 OnPiece = Callable[[int, int, int, Any], None]  # on_piece(block, lo, hi, piece)
 OnBlock = Callable[[int, list], None]           # on_block(block, [(lo, hi, piece), ...] in reference order)
 Progress = Callable[[int, int, float], None]    # progress(chunks done, chunks in all, fraction of the next)
-CHUNKS_PER_WORKER = 2      # default split: about this many chunks per worker over the whole job
+# Default split: this many chunks per worker over the whole job. One: a batch step's cost is mostly a
+# fixed cost per tick (at 450 rows a tick costs ~60 % of one at 1800), so every further split of a
+# block costs CPU that more chunks per worker (better balance, a finer progress bar) do not win back.
+CHUNKS_PER_WORKER = 1
 
 
 @dataclass
@@ -154,15 +157,16 @@ def plan_chunks(blocks: Sequence[Block], options: RunOptions, workers: int) -> l
 
 
 def run(blocks: Sequence[Block], options: RunOptions = RunOptions(), on_piece: OnPiece | None = None,
-        progress: Progress | None = None, on_block: OnBlock | None = None) -> Outcome:
+        progress: Progress | None = None, on_block: OnBlock | None = None, keep: bool = True) -> Outcome:
     """Fly every block (see the module docstring); ``on_block`` runs once a block's last chunk is in
-    (or failed). Raises :class:`Interrupted` on Ctrl-C."""
+    (or failed). ``keep=False``: a block's pieces are let go once ``on_block`` has had them (a study of
+    many blocks that keeps only its rows). Raises :class:`Interrupted` on Ctrl-C."""
     options.check()
     t0 = time.perf_counter()
     if options.serial:
-        outcome = _Serial(blocks, on_piece, progress, on_block).run(plan_chunks(blocks, options, 1))
+        outcome = _Serial(blocks, on_piece, progress, on_block, keep).run(plan_chunks(blocks, options, 1))
     else:
-        outcome = _Dask(blocks, options, on_piece, progress, on_block).run()
+        outcome = _Dask(blocks, options, on_piece, progress, on_block, keep).run()
     outcome.wall_s = time.perf_counter() - t0
     return outcome
 
@@ -171,10 +175,11 @@ class _Collector:
     """What both back ends share: the pieces, the failures, the count."""
 
     def __init__(self, blocks: Sequence[Block], on_piece: OnPiece | None, progress: Progress | None,
-                 on_block: OnBlock | None = None):
+                 on_block: OnBlock | None = None, keep: bool = True):
         self.blocks = blocks
         self.on_piece = on_piece
         self.on_block = on_block
+        self.keep = keep
         self.progress = progress
         self.outcome = Outcome([[] for _ in blocks])
         self.left = [block.references for block in blocks]    # references not yet in (nor failed)
@@ -185,6 +190,8 @@ class _Collector:
         self.left[b] -= count
         if self.left[b] == 0 and self.on_block is not None:
             self.on_block(b, sorted(self.outcome.pieces[b], key=lambda p: p[0]))
+            if not self.keep:
+                self.outcome.pieces[b] = []
 
     def piece(self, b: int, lo: int, hi: int, piece: Any) -> None:
         self.outcome.pieces[b].append((lo, hi, piece))
@@ -265,8 +272,8 @@ def worker_probe() -> dict[str, Any]:
 
 
 class _Dask(_Collector):
-    def __init__(self, blocks, options: RunOptions, on_piece, progress, on_block):
-        super().__init__(blocks, on_piece, progress, on_block)
+    def __init__(self, blocks, options: RunOptions, on_piece, progress, on_block, keep):
+        super().__init__(blocks, on_piece, progress, on_block, keep)
         self.options = options
 
     def _connect(self):
