@@ -109,6 +109,9 @@ def main() -> None:
     sizes = [min(int(v), args.refs) for v in args.sizes.split(",")]
     cost = {}
     for c in sizes:
+        if c == args.refs and 1 in flown:            # the whole batch: flown above
+            cost[c] = (flown[1][3], flown[1][0])
+            continue
         t0 = time.perf_counter()
         sr = fly_setting(job, 0, c)
         cost[c] = (sr.cpu_s, time.perf_counter() - t0)
