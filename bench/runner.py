@@ -68,6 +68,7 @@ def main() -> None:
     run_seconds = runs * args.duration
 
     # 1. the ablation on 1, 2, 4 workers
+    loads = [load0[0]]                  # the 1-min load average after every phase
     flown = {}
     reference = None
     for w in (int(v) for v in args.workers.split(",")):
@@ -78,6 +79,7 @@ def main() -> None:
             reference = result
         cpu = sum(sr.cpu_s for sr in result.settings)
         flown[w] = (wall, result.outcome, _identical(reference, result), cpu)
+        loads.append(os.getloadavg()[0])
         console.print(f"{w} worker(s): {wall:.1f} s wall, chunks' CPU {cpu:.1f} s ({result.outcome.chunks} chunks, "
                       f"start-up {result.outcome.startup_s:.1f} s)")
     base_wall, _, _, base_cpu = next(iter(flown.values()))
@@ -115,13 +117,15 @@ def main() -> None:
         t0 = time.perf_counter()
         sr = fly_setting(job, 0, c)
         cost[c] = (sr.cpu_s, time.perf_counter() - t0)
+        loads.append(os.getloadavg()[0])
         console.print(f"chunk of {c} references: CPU {cost[c][0]:.1f} s, wall {cost[c][1]:.1f} s")
     load1 = os.getloadavg()
     cores = os.cpu_count() or 1
 
-    loaded = max(load0[0], load1[0]) > 0.5
-    note = (f" - the machine was loaded by other work (load average {load0[0]:.1f} .. {load1[0]:.1f}): the walls are "
-            "slower than its cores can give; the CPU columns are not" if loaded else "")
+    loads.append(load1[0])
+    loaded = max(loads) > 0.5
+    note = (f" - the machine was loaded by other work (1-min load average {min(loads):.1f} .. {max(loads):.1f} over the "
+            "phases): the walls are slower than its cores can give; the CPU columns less so" if loaded else "")
     table = Table(title=f"saos sweep, default ablation: {runs} runs x {args.duration:g} s, point mass{note}")
     for col in ("workers", "chunks", "wall", "of which start-up", "throughput", "speed-up (wall)", "chunks' CPU",
                 "wall on idle cores", "speed-up (idle cores)", "identical runs"):
@@ -137,7 +141,7 @@ def main() -> None:
         wall2, outcome2, _, cpu2 = flown[2]
         console.print(f"2 workers against 1: {base_wall / wall2:.2f}x measured, "
                       f"{base_cpu / (outcome2.startup_s + cpu2 / min(2, cores)):.2f}x on idle cores (target >= 1.35x)"
-                      + (f"; load average {load0[0]:.1f} .. {load1[0]:.1f}" if loaded else ""))
+                      + (f"; load average {min(loads):.1f} .. {max(loads):.1f}" if loaded else ""))
 
     over = Table(title="Dask's own cost per chunk (a running 2-worker LocalCluster)")
     over.add_column("what")
