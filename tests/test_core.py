@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from saos_companion.control.presets import PAPER_PRESETS, FeatureFlags, preset_flags
+from saos_companion.control.presets import FLYABLE_PRESETS, preset_flags
 from saos_companion.runtime.mavparams import PARAMS
 from saos_companion.runtime.operator import MoveReference
 from saos_companion.runtime.summary import summarise
@@ -121,6 +121,15 @@ def test_preset_and_reference_from_rc_ground_station_parameter_and_keyboard():
     handle_key(comp, "2")                       # the keyboard's thread posts; the next tick applies it
     f.run(0.02)
     assert comp.preset == "AOS-A"
+    gcs.command(mav.MAV_CMD_USER_1, 6)                               # index 6 = the successor, SAOS-F
+    f.run(0.05)
+    assert gcs.replies("COMMAND_ACK")[-1].result == mav.MAV_RESULT_ACCEPTED and comp.preset == "SAOS-F"
+    assert comp.ctrl.feature_flags() == preset_flags("SAOS-F")
+    handle_key(comp, "2")
+    f.run(0.02)
+    handle_key(comp, "7")
+    f.run(0.02)
+    assert comp.preset == "SAOS-F"
     sources = [e.source for e in comp.events if "preset" in e.text]
     assert {"rc6", "mavlink", "mavlink-param", "keyboard"} <= set(sources)
     # the reference moves by the same routes: ground-station command, parameter, RC switch, keyboard
@@ -163,7 +172,7 @@ def test_parameter_protocol_lists_reads_and_sets_the_declared_parameters():
     assert [v.param_id for v in values] == [p.name for p in PARAMS]
     assert [v.param_index for v in values] == list(range(len(PARAMS))) and {v.param_count for v in values} == {4}
     preset = "AOS-E-SW" if f.comp.preset == "SAOS" else f.comp.preset          # SAOS is AOS-E-SW
-    assert values[0].param_value == PAPER_PRESETS.index(preset)
+    assert values[0].param_value == FLYABLE_PRESETS.index(preset)
     assert [v.param_value for v in values[1:]] == pytest.approx(f.cfg.reference_ned_m)
     gcs.send(gcs.enc.param_request_read_encode(1, 191, b"SAOS_REF_Z", -1))      # by name
     gcs.send(gcs.enc.param_request_read_encode(1, 191, b"", 1))                 # by index
@@ -173,7 +182,7 @@ def test_parameter_protocol_lists_reads_and_sets_the_declared_parameters():
     assert [v.param_id for v in gcs.replies("PARAM_VALUE")[len(values):]] == ["SAOS_REF_Z", "SAOS_REF_X"]
     gcs.param_set("SAOS_PRESET", 2.5)            # not an index: refused, the value in force is the answer
     f.run(0.05)
-    assert gcs.replies("PARAM_VALUE")[-1].param_value == PAPER_PRESETS.index(preset)
+    assert gcs.replies("PARAM_VALUE")[-1].param_value == FLYABLE_PRESETS.index(preset)
     assert "refused preset index" in f.comp.events[-1].text
 
 
@@ -283,7 +292,7 @@ def test_commands_from_other_threads_while_ticks_run_never_tear_the_state():
             f.step()
             r = f.records[-1] if f.records else None
             if r is not None and r.output is not None and (not seen or seen[-1][0] is not r):
-                seen.append((r, FeatureFlags(**comp.ctrl.flags)))
+                seen.append((r, comp.ctrl.feature_flags()))
         typist.join()
     finally:
         sys.setswitchinterval(switch)
@@ -294,7 +303,7 @@ def test_commands_from_other_threads_while_ticks_run_never_tear_the_state():
         assert list(r.output.record.position_error_m) == pytest.approx(
             [a - b for a, b in zip(r.reference_ned_m, r.input.position_ned_m)], abs=1e-9)
     presets = [e.text.split()[-1] for e in comp.events if e.source == "keyboard" and e.text.startswith("preset")]
-    wanted = [PAPER_PRESETS[int(k) - 1] for k in keys if k.isdigit()]
+    wanted = [FLYABLE_PRESETS[int(k) - 1] for k in keys if k.isdigit()]
     assert presets == [p for i, p in enumerate(wanted) if p != (wanted[i - 1] if i else None)]
     moves = [e for e in comp.events if e.source == "keyboard" and e.text.startswith("reference")]
     assert len(moves) == sum(not k.isdigit() for k in keys)

@@ -182,6 +182,15 @@ class SaosController:
             for i, v in enumerate(values):
                 target[i] = np.where(mask, v, target[i]) if self.batch else float(v)
 
+    def feature_flags(self) -> FeatureFlags:
+        """One aircraft's flags in force, as the preset table writes them."""
+        if self.batch:
+            raise ValueError("feature_flags() is for one aircraft; a batch has them per row")
+        fl = self.flags
+        axes = ("xy" if fl["axes_fixed_xy"] else "yz") if fl["axes_fixed"] else ""
+        return FeatureFlags(bool(fl["aoa_limit"]), bool(fl["drag_term"]), bool(fl["aoa_effectiveness"]),
+                            bool(fl["switching"]), axes, bool(fl["height_float"]))
+
     def set_reduced_axes(self, axes: str | Sequence[str]) -> None:
         """'yz' or 'xy' for all rows, or one entry per row of a batch."""
         if isinstance(axes, str):

@@ -14,10 +14,15 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from ..control.presets import PAPER_PRESETS
+from ..control.presets import FLYABLE_PRESETS, PRESETS
 from .operator import Command, MoveReference, Refuse, Reply, Search, SetPreset
 
-SAOS_PRESET_OTHER = float(len(PAPER_PRESETS) - 1)   # a preset outside the paper's six (SAOS = AOS-E-SW) reads as this
+def _preset_index(preset: str) -> float:
+    """The preset's index in FLYABLE_PRESETS; an alias (SAOS) reads as the preset it names."""
+    for i, name in enumerate(FLYABLE_PRESETS):
+        if PRESETS.get(preset) is PRESETS[name]:
+            return float(i)
+    return float(FLYABLE_PRESETS.index("AOS-E-SW"))
 
 
 def _index(value: float) -> int | None:
@@ -26,9 +31,9 @@ def _index(value: float) -> int | None:
 
 def _preset_from_index(value: float, source: str, reply: Reply) -> Command:
     i = _index(value)
-    if i is None or not 0 <= i < len(PAPER_PRESETS):
-        return Refuse(f"refused preset index {value!r} (0..{len(PAPER_PRESETS) - 1})", source, reply)
-    return SetPreset(PAPER_PRESETS[i], source, reply)
+    if i is None or not 0 <= i < len(FLYABLE_PRESETS):
+        return Refuse(f"refused preset index {value!r} (0..{len(FLYABLE_PRESETS) - 1})", source, reply)
+    return SetPreset(FLYABLE_PRESETS[i], source, reply)
 
 
 def _axis(axis: int) -> Callable[[float, str, Reply], Command]:
@@ -49,9 +54,8 @@ class CompanionParam:
 
 
 PARAMS: tuple[CompanionParam, ...] = (
-    CompanionParam("SAOS_PRESET", "preset: " + ", ".join(f"{i} {p}" for i, p in enumerate(PAPER_PRESETS)), "",
-                   lambda preset, ref: float(PAPER_PRESETS.index(preset)) if preset in PAPER_PRESETS
-                   else SAOS_PRESET_OTHER, _preset_from_index),
+    CompanionParam("SAOS_PRESET", "preset: " + ", ".join(f"{i} {p}" for i, p in enumerate(FLYABLE_PRESETS)), "",
+                   lambda preset, ref: _preset_index(preset), _preset_from_index),
     CompanionParam("SAOS_REF_X", "reference north (inside safety.flight_box_ned_m)", "m",
                    lambda preset, ref: ref[0], _axis(0)),
     CompanionParam("SAOS_REF_Y", "reference east", "m", lambda preset, ref: ref[1], _axis(1)),

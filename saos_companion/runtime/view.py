@@ -15,11 +15,12 @@ from rich.table import Table
 from rich.text import Text
 
 from ..control.indi import MODE_NAMES
-from ..control.presets import PAPER_PRESETS
+from ..control.presets import FLYABLE_PRESETS
 from .companion import Companion
 from .operator import Engage, MoveReference, Search, SetPreset
 
-KEYS = ("1-6 preset (" + ", ".join(f"{i + 1} {p}" for i, p in enumerate(PAPER_PRESETS)) + ")  e engage  "
+KEYS = (f"1-{len(FLYABLE_PRESETS)} preset (" + ", ".join(f"{i + 1} {p}" for i, p in enumerate(FLYABLE_PRESETS))
+        + ")  e engage  "
         "w/s x+-  a/d y+-  r/f up/down 0.1 m  g search start/pause  x search reset  q quit")
 STEP_M = 0.1
 
@@ -113,8 +114,8 @@ MOVES = {"w": (STEP_M, 0.0, 0.0), "s": (-STEP_M, 0.0, 0.0), "a": (0.0, -STEP_M, 
 def handle_key(comp: Companion, key: str) -> None:
     """One key, on the keyboard's thread: a command posted to the loop's queue (never the state itself)."""
     source = "keyboard"
-    if key and key in "123456":
-        comp.post(SetPreset(PAPER_PRESETS[int(key) - 1], source))
+    if key and key.isdigit() and 1 <= int(key) <= len(FLYABLE_PRESETS):
+        comp.post(SetPreset(FLYABLE_PRESETS[int(key) - 1], source))
     elif key == "e":
         comp.post(Engage(source))
     elif key == "q":
