@@ -309,9 +309,20 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                                                               "from 0.5 to 3)")
     gains.add_argument("--z-gains", metavar="K1,K2,...", help="vertical position gains [1/s] (default six from "
                                                               "0.5 to 3)")
-    for p in (circ, gains):
+    rob = study_sub.add_parser("robustness", help="the robustness table: BASE, SAOS (yz, xy) and SAOS-F over wind, "
+                                                  "ramp, turbulence and tunnel-axis conditions, both airframes and "
+                                                  "plants, and the targets against BASE")
+    rob.add_argument("--conditions", metavar="I,J", help="condition indices (default: all; --list shows them)")
+    rob.add_argument("--held-out", action="store_true", help="fly the conditions outside the table instead")
+    rob.add_argument("--airframes", help="comma-separated (default eclipson_c,seal_g1500)")
+    rob.add_argument("--plants", help="comma-separated (default point_mass,sixdof)")
+    rob.add_argument("--candidate", default="SAOS-F", help="configuration judged against BASE (default %(default)s)")
+    rob.add_argument("--list", action="store_true", help="list the conditions and exit")
+    rob.add_argument("--tables", metavar="ROWS_CSV", help="print the tables and targets from a saved rows.csv")
+    for p in (circ, gains, rob):
         p.add_argument("--scenario", help="sweep scenario the study starts from (default: default)")
-        p.add_argument("--presets", help="comma-separated presets (circling: BASE; gains: BASE,SAOS)")
+        p.add_argument("--presets", help="comma-separated presets (circling: BASE; gains: BASE,SAOS; robustness: "
+                                         "BASE,SAOS,SAOS-F)")
         p.add_argument("--axes", help="reduced variant of the switching presets: yz, xy, both")
         p.add_argument("--refs", type=int, help="references per case or cell (default 100)")
         p.add_argument("--duration", type=float, help="seconds per run (default 100)")

@@ -100,8 +100,11 @@ class SwitchingParams:
     min_hold_s: float = param(0.0, "hysteresis: stay reduced at least this long", "s", min=0.0, max=10.0)
     height_float_m: float = param(0.15, "presets with a bounded height float: in the reduced xy problem the "
                                   "height error is left alone within this band", "m", min=0.0, max=2.0)
-    height_float_ramp_m: float = param(0.10, "... and its weight grows to the full problem's over this much "
-                                       "more error, so the height comes back", "m", min=0.01, max=2.0)
+    height_float_ramp_m: float = param(0.10, "... and its weight grows over this much more error ...", "m",
+                                       min=0.01, max=2.0)
+    height_float_weight: float = param(0.3, "... to this, relative to the along-wind row's: the height comes back "
+                                       "as far as a compromise with the along-wind position allows", min=0.0,
+                                       max=100.0)
 
 
 @dataclass(frozen=True)

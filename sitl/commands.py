@@ -347,7 +347,76 @@ def _study_values(args: argparse.Namespace, default_presets: str) -> tuple[Any, 
 def run_study_command(args: argparse.Namespace, out: Console) -> int:
     if args.study_command == "circling":
         return run_circling_study(args, out)
+    if args.study_command == "robustness":
+        return run_robustness_study(args, out)
     return run_gain_study(args, out)
+
+
+def _pick(text: str | None, allowed: tuple[str, ...], name: str) -> tuple[str, ...]:
+    if not text:
+        return allowed
+    picked = tuple(v.strip() for v in text.split(",") if v.strip())
+    bad = [v for v in picked if v not in allowed]
+    if bad or not picked:
+        raise ConfigError([f"{name} {text}: expected some of {', '.join(allowed)}"])
+    return picked
+
+
+def print_robustness(rows, candidate: str, out: Console) -> None:
+    from . import robustness_study as rs
+    lines = (["converged / circling / diverged [%] (stalls), per setting:"] + rs.table(rows) + ["",
+             "largest mean |offset| from the reference (non-diverged runs):"] + rs.offsets_table(rows))
+    for name in rs.labels_of(rows, candidate) or [candidate]:
+        lines += [""] + rs.targets(rows, name)
+    out.print("\n".join(lines), soft_wrap=True)
+
+
+def run_robustness_study(args: argparse.Namespace, out: Console) -> int:
+    from . import robustness_study as rs
+    if args.list:
+        for title, conds in (("table", rs.CONDITIONS), ("held out (--held-out)", rs.HELD_OUT)):
+            out.print(f"[bold]{title}[/bold]")
+            for i, c in enumerate(conds):
+                changes = ", ".join(f"{k}={v}" for k, v in {**c.changes, **c.sweep}.items()) or \
+                    (f"scenario {c.scenario}" if c.scenario else "-")
+                out.print(f"{i:2d}  {c.name}: {changes}")
+        return 0
+    if args.tables:
+        print_robustness(rs.read_rows(Path(args.tables)), args.candidate, out)
+        return 0
+    if not args.presets:
+        args.presets = "BASE,SAOS," + args.candidate
+    if args.axes is None:
+        args.axes = "both"
+    scenario, values = _study_values(args, args.presets)
+    conditions = rs.HELD_OUT if args.held_out else rs.CONDITIONS
+    if args.conditions:
+        try:
+            idx = [int(v) for v in args.conditions.split(",") if v.strip()]
+        except ValueError:
+            raise ConfigError([f"--conditions {args.conditions}: expected indices like 0,3"]) from None
+        bad = [i for i in idx if not 0 <= i < len(conditions)]
+        if bad:
+            raise ConfigError([f"--conditions: {bad} outside 0..{len(conditions) - 1}"])
+        conditions = [conditions[i] for i in idx]
+    plan = rs.plan(conditions, _pick(args.airframes, rs.AIRFRAMES, "--airframes"),
+                   _pick(args.plants, rs.PLANTS, "--plants"))
+    if scenario.fixed:
+        plan = [rs.Setting(rs.Case(s.condition.name, {**scenario.fixed, **s.condition.changes}, s.condition.source,
+                                   s.condition.sweep, s.condition.scenario), s.airframe, s.plant) for s in plan]
+    out_dir = _writable_out_dir(args, "robustness")
+    duration = float(values.get("duration_s", 100.0))
+    rows: list[dict[str, Any]] = []
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f}"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
+        task = bar.add_task(f"{len(plan)} settings", total=len(plan) * duration)
+        for k, s in enumerate(plan):
+            bar.update(task, description=f"{k + 1}/{len(plan)}: {s.label}")
+            rows += rs.run_one(s, values, lambda t, k=k: bar.update(task, completed=k * duration + t))
+            rs.write_rows(rows, out_dir / "rows.csv")       # after every setting: an interrupted study keeps its rows
+    print_robustness(rows, args.candidate, out)
+    out.print(f"wrote {out_dir / 'rows.csv'}")
+    return 0
 
 
 def run_circling_study(args: argparse.Namespace, out: Console) -> int:

@@ -165,8 +165,14 @@ def offsets_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def labels_of(rows: list[dict[str, Any]], preset: str) -> list[str]:
+    """The configurations a preset name stands for in the rows (SAOS: both variants; SAOS-F: its own)."""
+    return [c for c in dict.fromkeys(label(r) for r in rows) if c == preset or c.startswith(preset + " (")]
+
+
 def targets(rows: list[dict[str, Any]], candidate: str, base: str = "BASE") -> list[str]:
-    """The targets for a candidate against BASE, setting by setting, and overall."""
+    """The targets for a candidate configuration (a row label) against BASE, setting by setting, and
+    overall."""
     by = {}
     for r in rows:
         by.setdefault((r["condition"], r["airframe"], r["plant"]), {})[label(r)] = r

@@ -336,7 +336,7 @@ def _reduced_state(z):
 @pytest.mark.parametrize("height_error", [0.05, 0.40])
 def test_saos_f_floats_the_height_within_its_band_and_weighs_it_back_beyond(height_error):
     """SAOS-F in its reduced allocation: within the float band it is SAOS (xy), step for step; far
-    beyond it the height row carries the full problem's weight — the allocation then is the bounded
+    beyond it the height row carries its full float weight — the allocation then is the bounded
     least-squares solution over x, y, z with thrust held at zero (checked with scipy)."""
     from scipy.optimize import lsq_linear
     inp, ref = _reduced_state(-2.1 - height_error)      # the aircraft flies at -2.1 m (NED)
@@ -356,7 +356,7 @@ def test_saos_f_floats_the_height_within_its_band_and_weighs_it_back_beyond(heig
     G = np.array(ra.G, dtype=float)
     thrust_zero = -ra.thrust_filt_mps2
     v = np.array(ra.v_mps2, dtype=float) - G[:, 2] * thrust_zero
-    wv = np.array([w.reduced_wv[0], w.reduced_wv[1], w.reduced_wv[0] * w.wv[2] / w.wv[0]])
+    wv = np.array([w.reduced_wv[0], w.reduced_wv[1], w.reduced_wv[0] * CFG.controller.switching.height_float_weight])
     pref = np.array([-ra.roll_filt_rad, -ra.pitch_filt_rad])
     A = np.vstack([w.gamma * np.diag(wv) @ G[:, :2], np.diag(w.reduced_wu)])
     rhs = np.concatenate([w.gamma * wv * v, np.asarray(w.reduced_wu) * pref])

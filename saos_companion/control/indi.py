@@ -361,11 +361,12 @@ class SaosController:
             iterations += red.iterations
             if xp.any(floating):
                 # Bounded height float: the xy problem plus the height row, whose weight is zero while
-                # the height has floated less than height_float_m from the reference and grows to the
-                # full problem's (relative to x) over height_float_ramp_m more: the aircraft settles
-                # where zero throttle balances the updraft if that is near, and comes back if not.
+                # the height has floated less than height_float_m from the reference and grows to
+                # height_float_weight (relative to the along-wind row) over height_float_ramp_m more: the
+                # aircraft settles where zero throttle balances the updraft if that is near, and comes
+                # back as far as a compromise with the along-wind position allows if not.
                 excess = (xp.abs(err[2]) - sw.height_float_m) / sw.height_float_ramp_m
-                w_z = w.reduced_wv[0] * (w.wv[2] / max(w.wv[0], 1e-12)) * xp.clip(excess, 0.0, 1.0)
+                w_z = w.reduced_wv[0] * sw.height_float_weight * xp.clip(excess, 0.0, 1.0)
                 rows3 = [[G[i][0], G[i][1]] for i in range(3)]
                 v3 = [v[i] - G[i][2] * du_t_zero for i in range(3)]
                 fl3 = solve_wls(rows3, v3, [w.reduced_wv[0], w.reduced_wv[1], w_z], w.reduced_wu, w.gamma,
