@@ -257,6 +257,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     demo.add_argument("--duration", type=float, default=60.0, help="seconds of flight (default %(default)s)")
     demo.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default="point_mass",
                       help="the simulated aircraft (default %(default)s)")
+    demo.add_argument("--presets", default="BASE,SAOS", metavar="FIRST,SECOND",
+                      help="the preset flown first and the one switched to at half time (default %(default)s; "
+                           "e.g. BASE,SAOS-F)")
     demo.add_argument("--no-log", action="store_true", help="do not write a flight log (default: logs/)")
     demo.set_defaults(func=cmd_demo)
 

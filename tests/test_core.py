@@ -52,6 +52,21 @@ def test_companion_engages_and_holds_the_reference(flavour, plant_model):
     assert ls.bad_data == 0 and not f.comp.telemetry.rejected and ls.sequence_gaps == 0
 
 
+@pytest.mark.parametrize("flavour, plant_model", [("px4", "point_mass"), ("ardupilot", "sixdof")])
+def test_the_successor_hovers_over_mavlink_without_a_failsafe(flavour, plant_model):
+    """SAOS-F flown by the companion against the simulated autopilot (10 s here; both flavours on both
+    plants for 5 minutes each in bench/hover.py): engaged throughout, no failsafe, a setpoint every tick,
+    near its reference."""
+    f = SimFlight(flavour, sitl={"plant_model": plant_model}, companion={"preset": "SAOS-F"})
+    _fly_engaged(f)
+    accepted = f.vehicle.setpoints_accepted
+    f.run(10.0)
+    assert f.engaged and f.comp.preset == "SAOS-F"
+    assert not any(e.transition is not None and e.transition.after == State.FAILSAFE for e in f.comp.events)
+    assert f.vehicle.setpoints_accepted - accepted == pytest.approx(1000, abs=3)
+    assert f.error_m() < (0.3 if plant_model == "point_mass" else 0.4)
+
+
 @pytest.mark.parametrize("flavour, timeout_s", [("px4", 1.0), ("ardupilot", 3.0)])
 def test_when_setpoints_stop_the_autopilot_failsafe_takes_over(flavour, timeout_s):
     f = SimFlight(flavour)

@@ -142,10 +142,20 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+def demo_presets(text: str) -> tuple[str, str]:
+    """``--presets FIRST,SECOND``: the preset flown first and the one switched to at half time."""
+    from ..control.presets import PRESETS
+    names = [p.strip().upper() for p in text.split(",") if p.strip()]
+    if len(names) != 2 or any(n not in PRESETS for n in names):
+        raise ConfigError([f"--presets {text}: expected two of {', '.join(PRESETS)}, e.g. BASE,SAOS-F"])
+    return names[0], names[1]
+
+
 def run_demo(args, out: Console) -> int:
-    """SITL in a subprocess + the companion here: engage, BASE then SAOS, summary."""
+    """SITL in a subprocess + the companion here: engage, one preset then another (BASE then SAOS), summary."""
     if not (args.duration >= 10 and math.isfinite(args.duration)):
         raise ConfigError([f"--duration: expected at least 10 seconds, got {args.duration}"])
+    first, second = demo_presets(getattr(args, "presets", None) or "BASE,SAOS")
     port = free_udp_port()
     sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--flavour", args.flavour,
                              "--plant-model", args.plant_model,
@@ -155,10 +165,10 @@ def run_demo(args, out: Console) -> int:
     plant = " (6-DOF plant)" if args.plant_model == "sixdof" else ""
     out.print(f"simulated {args.flavour} autopilot{plant} sending to udp 127.0.0.1:{port} (pid {sitl.pid}); companion "
               f"listening there, engaging "
-              f"with BASE, switching to SAOS at {args.duration / 2:g} s")
+              f"with {first}, switching to {second} at {args.duration / 2:g} s")
     # both processes share this machine: the demo gives the staleness checks room (0.25 s, default 0.1 s)
     cfg = load_companion_config("default", {"link.connection": f"udpin:127.0.0.1:{port}", "engage.mode": "request",
-                                            "preset": "BASE", "log.enabled": not args.no_log,
+                                            "preset": first, "log.enabled": not args.no_log,
                                             "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25})
     log = open_flight_log(cfg, "default", out, kind="demo")
     comp = Companion(cfg, on_event=lambda e: out.print(f"{e.t_s:7.2f} s  {e.source}: {e.text}"), log=log)
@@ -172,7 +182,7 @@ def run_demo(args, out: Console) -> int:
             err = sitl.stderr.read() if sitl.poll() is not None else ""
             raise ConfigError([f"demo: the simulated autopilot did not answer within 10 s {err.strip()}"])
         comp.request_engage()
-        switch = threading.Timer(args.duration / 2, lambda: comp.set_preset("SAOS", "demo"))
+        switch = threading.Timer(args.duration / 2, lambda: comp.set_preset(second, "demo"))
         switch.daemon = True
         switch.start()
         comp.run(args.duration)
