@@ -182,6 +182,15 @@ class SaosController:
             for i, v in enumerate(values):
                 target[i] = np.where(mask, v, target[i]) if self.batch else float(v)
 
+    def feature_flags(self) -> FeatureFlags:
+        """One aircraft's flags in force, as the preset table writes them."""
+        if self.batch:
+            raise ValueError("feature_flags() is for one aircraft; a batch has them per row")
+        fl = self.flags
+        axes = ("xy" if fl["axes_fixed_xy"] else "yz") if fl["axes_fixed"] else ""
+        return FeatureFlags(bool(fl["aoa_limit"]), bool(fl["drag_term"]), bool(fl["aoa_effectiveness"]),
+                            bool(fl["switching"]), axes, bool(fl["height_float"]))
+
     def set_reduced_axes(self, axes: str | Sequence[str]) -> None:
         """'yz' or 'xy' for all rows, or one entry per row of a batch."""
         if isinstance(axes, str):
@@ -351,11 +360,12 @@ class SaosController:
             iterations += red.iterations
             if xp.any(floating):
                 # Bounded height float: the xy problem plus the height row, whose weight is zero while
-                # the height has floated less than height_float_m from the reference and grows to the
-                # full problem's (relative to x) over height_float_ramp_m more: the aircraft settles
-                # where zero throttle balances the updraft if that is near, and comes back if not.
+                # the height has floated less than height_float_m from the reference and grows to
+                # height_float_weight (relative to the along-wind row) over height_float_ramp_m more: the
+                # aircraft settles where zero throttle balances the updraft if that is near, and comes
+                # back as far as a compromise with the along-wind position allows if not.
                 excess = (xp.abs(err[2]) - sw.height_float_m) / sw.height_float_ramp_m
-                w_z = w.reduced_wv[0] * (w.wv[2] / max(w.wv[0], 1e-12)) * xp.clip(excess, 0.0, 1.0)
+                w_z = w.reduced_wv[0] * sw.height_float_weight * xp.clip(excess, 0.0, 1.0)
                 rows3 = [[G[i][0], G[i][1]] for i in range(3)]
                 v3 = [v[i] - G[i][2] * du_t_zero for i in range(3)]
                 fl3 = solve_wls(rows3, v3, [w.reduced_wv[0], w.reduced_wv[1], w_z], w.reduced_wu, w.gamma,
