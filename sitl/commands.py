@@ -457,19 +457,29 @@ def run_robustness_study(args: argparse.Namespace, out: Console) -> int:
     if scenario.fixed:
         plan = [rs.Setting(rs.Case(s.condition.name, {**scenario.fixed, **s.condition.changes}, s.condition.source,
                                    s.condition.sweep, s.condition.scenario), s.airframe, s.plant) for s in plan]
+    from .runner import Interrupted
+    options = run_options(args)
     out_dir = _writable_out_dir(args, "robustness")
-    duration = float(values.get("duration_s", 100.0))
-    rows: list[dict[str, Any]] = []
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f}"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
-        task = bar.add_task(f"{len(plan)} settings", total=len(plan) * duration)
-        for k, s in enumerate(plan):
-            bar.update(task, description=f"{k + 1}/{len(plan)}: {s.label}")
-            rows += rs.run_one(s, values, lambda t, k=k: bar.update(task, completed=k * duration + t))
-            rs.write_rows(rows, out_dir / "rows.csv")       # after every setting: an interrupted study keeps its rows
+    written = [0]
+
+    def rows_in(rows: list[dict[str, Any]]) -> None:     # after every setting: an interrupted study keeps its rows
+        rs.write_rows(rows, out_dir / "rows.csv")
+        written[0] = len(rows)
+
+    try:
+        with chunk_progress(out, f"{len(plan)} settings") as progress:
+            rows, outcome = rs.run_plan(plan, values, options, progress, on_rows=rows_in)
+    except Interrupted:
+        print(f"interrupted: {written[0]} row(s) were in" + (f"; they are in {out_dir / 'rows.csv'}" if written[0] else ""),
+              file=sys.stderr)
+        return 130
+    missing = report_outcome(outcome, out)
+    if not rows:
+        print("no setting finished: nothing to tabulate", file=sys.stderr)
+        return 1
     print_robustness(rows, args.candidate, out)
     out.print(f"wrote {out_dir / 'rows.csv'}")
-    return 0
+    return 1 if missing else 0
 
 
 def run_circling_study(args: argparse.Namespace, out: Console) -> int:

@@ -92,13 +92,37 @@ def plan(conditions: list[Case], airframes=AIRFRAMES, plants=PLANTS) -> list[Set
     return out
 
 
+def case_of(setting: Setting) -> Case:
+    """The setting as a circling-study case (its condition on its airframe and plant)."""
+    c = setting.condition
+    return Case(c.name, c.changes, c.source, {**c.sweep, "aircraft": setting.airframe,
+                                              "sim.plant_model": setting.plant}, c.scenario)
+
+
+def label_rows(setting: Setting, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{**r, "condition": setting.condition.name, "airframe": setting.airframe, "plant": setting.plant}
+            for r in rows]
+
+
 def run_one(setting: Setting, sweep_values: dict[str, Any],
             progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
-    c = setting.condition
-    case = Case(c.name, c.changes, c.source, {**c.sweep, "aircraft": setting.airframe,
-                                               "sim.plant_model": setting.plant}, c.scenario)
-    rows = run_case(case, sweep_values, progress)
-    return [{**r, "condition": c.name, "airframe": setting.airframe, "plant": setting.plant} for r in rows]
+    return label_rows(setting, run_case(case_of(setting), sweep_values, progress))
+
+
+def run_plan(plan: list[Setting], sweep_values: dict[str, Any], options=None, progress=None,
+             on_rows: Callable[[list[dict[str, Any]]], None] | None = None):
+    """Every setting of the plan through the runner (``sitl.runner``), side by side; ``on_rows(rows so
+    far)`` as each setting's last chunk is in. Returns (rows in plan order, the runner's outcome)."""
+    from .circling_study import run_cases
+    done: dict[int, list[dict[str, Any]]] = {}
+
+    def case_in(i: int, rows: list[dict[str, Any]]) -> None:
+        done[i] = label_rows(plan[i], rows)
+        if on_rows is not None:
+            on_rows([r for k in sorted(done) for r in done[k]])
+
+    _, outcome = run_cases([case_of(s) for s in plan], sweep_values, options, progress, on_case=case_in)
+    return [r for k in sorted(done) for r in done[k]], outcome
 
 
 def write_rows(rows: list[dict[str, Any]], path: Path) -> None:

@@ -43,7 +43,7 @@ def test_the_command_lists_runs_a_setting_and_reprints_its_tables(tmp_path, caps
     assert all(c.name in listed for c in rs.CONDITIONS + rs.HELD_OUT)
     out = tmp_path / "rob"
     assert main(["study", "robustness", "--conditions", "1", "--airframes", "eclipson_c", "--plants", "point_mass",
-                 "--presets", "BASE,SAOS-F", "--refs", "2", "--duration", "12", "--out", str(out)]) == 0
+                 "--presets", "BASE,SAOS-F", "--refs", "2", "--duration", "12", "--workers", "1", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     rows = list(csv.DictReader((out / "rows.csv").open()))
     assert [(r["condition"], r["preset"], r["variant"]) for r in rows] == [
