@@ -21,14 +21,19 @@ SAOS = [sys.executable, "-m", "saos_companion.cli"]
 SAOS_WITHOUT_SITL = [sys.executable, str(Path(__file__).with_name("without_sitl.py"))]
 
 
-def test_demo_flies_base_then_saos_and_reports(tmp_path):
-    done = subprocess.run(SAOS + ["demo", "--duration", "16", "--no-log"], capture_output=True, text=True, timeout=90)
+def test_demo_flies_base_then_the_successor_and_reports(tmp_path, capsys):
+    """BASE then SAOS-F (the wheel check in .ci/ flies the default BASE then SAOS)."""
+    done = subprocess.run(SAOS + ["demo", "--duration", "16", "--no-log", "--presets", "BASE,SAOS-F"],
+                          capture_output=True, text=True, timeout=90)
     assert done.returncode == 0, done.stderr
     text = done.stdout
-    assert "ENGAGING -> ENGAGED" in text and "preset BASE -> SAOS" in text
+    assert "ENGAGING -> ENGAGED" in text and "preset BASE -> SAOS-F" in text
     table = text.split("hover per preset")[1]
-    assert "BASE" in table and "SAOS" in table and "failsafes: 0" in text
+    assert "BASE" in table and "SAOS-F" in table and "failsafes: 0" in text
     assert "Traceback" not in done.stderr
+    from saos_companion.cli import main
+    assert main(["demo", "--presets", "BASE"]) == 2
+    assert capsys.readouterr().err.strip().startswith("--presets BASE: expected two of")
 
 
 def test_run_stops_cleanly_on_sigterm_and_the_log_closes(tmp_path):
