@@ -16,17 +16,20 @@ from saos_companion.params import ConfigError
 ECLIPSON = CONFIG_DIR / "aircraft" / "eclipson_c.yaml"
 
 
-def test_bundled_aircraft_carry_the_wind_tunnel_parameters():
+def test_bundled_aircraft_carry_the_wind_tunnel_gains_and_the_fitted_polar():
+    # Gains and limits are the original airframe files'; the lift/drag model and the critical AoA
+    # are fitted to the simulated wing (tests/test_polar_fit.py checks the fit itself).
     e = load_aircraft_config("eclipson_c")
     assert e.controller.speed_gain_per_s == (1.2, 1.5, 1.2)
     assert e.controller.wls.wv == (1.0, 1.0, 3.0)
     assert e.controller.pitch_max_rad == pytest.approx(math.radians(15))
     assert e.airframe.dynamic_pressure_coefficient == pytest.approx(0.1103, abs=1e-4)
-    assert e.aero.cl_offset == 0.1 and e.controller.critical_aoa_rad == 0.25
+    assert e.aero.cl_offset == 0.0 and e.aero.cd_offset == 0.03
+    assert e.controller.critical_aoa_rad == pytest.approx(math.radians(12.0))
     s = load_aircraft_config("seal_g1500")
     assert s.airframe.dynamic_pressure_coefficient == pytest.approx(0.1573, abs=1e-4)
-    assert s.controller.wls.wv == (1.0, 10.0, 3.0) and s.aero.cl_offset == 0.2
-    assert s.controller.critical_aoa_rad == pytest.approx(0.1396)
+    assert s.controller.wls.wv == (1.0, 10.0, 3.0) and s.aero.cl_offset == 0.0
+    assert s.controller.critical_aoa_rad == pytest.approx(math.radians(11.0))
     assert s.controller.pitch_max_rad == pytest.approx(math.radians(10))
 
 
