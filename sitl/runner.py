@@ -39,6 +39,7 @@ import logging
 import math
 import os
 import signal
+import sys
 import threading
 import time
 import uuid
@@ -264,6 +265,22 @@ def _sigint_ignored():
             signal.signal(signal.SIGINT, old)
 
 
+# How the embedded cluster's worker processes start. "fork" on Linux: a forked worker has every module
+# this process imported (numpy, scipy, the package), so it is ready in well under a second, where a
+# spawned one imports them again (~2 s of CPU per worker on the 2-core machine, paid before any chunk
+# flies). Only the cluster's first workers are forked, while this process holds nothing half-written
+# (the files the commands stream are flushed after every write); a worker the nanny restarts later is
+# spawned. Elsewhere (macOS, Windows: fork is unsafe or absent) Dask's default, spawn.
+START_METHOD = "fork" if sys.platform.startswith("linux") else "spawn"
+
+
+@contextlib.contextmanager
+def _fast_start():
+    import dask
+    with dask.config.set({"distributed.worker.multiprocessing-method": START_METHOD}):
+        yield
+
+
 def worker_probe() -> dict[str, Any]:
     """Run on every worker before a job: can it fly (the package imports), and which version."""
     import saos_companion
@@ -297,7 +314,7 @@ class _Dask(_Collector):
             # The scheduler's HTTP endpoint on any free port (":0"), not 8787, which may be taken. Its
             # processes log nothing: the runner reports every failure itself, and what they would say
             # (heartbeats failing while the cluster stops under a running chunk) is noise to the user.
-            with _sigint_ignored():
+            with _sigint_ignored(), _fast_start():
                 cluster = LocalCluster(n_workers=self.options.local_workers, threads_per_worker=1, processes=True,
                                        dashboard_address=":0", silence_logs=logging.CRITICAL)
             client = Client(cluster, set_as_default=False)
