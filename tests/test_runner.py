@@ -2,8 +2,9 @@
 in this process or on Dask; faults (a killed worker, a chunk that raises, Ctrl-C) and a worker without
 the files.
 
-One two-worker LocalCluster serves the module (started once, ~5 s); flights are a few references and
-short, with short protocol windows, so that every split is cheap.
+One two-worker LocalCluster serves the module (started once, its workers forked as the runner's
+embedded cluster starts them); flights are a few references and short, with short protocol windows,
+so that every split is cheap.
 """
 
 from __future__ import annotations
@@ -45,8 +46,11 @@ RANDOM = ["wind.turbulence.intensity=0.02", "wind.turbulence.gust_rate_per_min=2
 def cluster():
     """A two-worker LocalCluster for the module: its scheduler's address, and the cluster (to find pids)."""
     from distributed import LocalCluster
-    lc = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.ERROR)
+
+    from sitl.runner import _fast_start
+    with _fast_start():
+        lc = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                          silence_logs=logging.ERROR)
     try:
         yield lc
     finally:
@@ -88,6 +92,16 @@ def test_a_sweep_flies_run_for_run_the_same_in_one_batch_in_chunks_and_on_two_wo
     # and the random knobs act (the comparison above has something to lose): without them, another run
     quiet = run_sweep(_settings({**SMALL, "references": 1, "presets": "BASE"}, [])).settings[0]
     assert not np.array_equal(quiet.trajectory[:, :, 0], whole.trajectory[:, :, 0])
+
+
+def test_the_default_embedded_cluster_splits_a_sweep_per_worker_and_flies_it_as_one_batch():
+    """What ``saos sweep --workers 2`` does: its own LocalCluster (workers forked on Linux, with the
+    package this process imported), one chunk per worker, the same runs as the one batch."""
+    settings = _settings({**SMALL, "references": 4, "duration_s": 4.0})
+    whole = run_sweep(settings).settings[0]
+    result = run_sweep(settings, RunOptions(workers=2))
+    assert result.outcome.where == "on an embedded Dask cluster of 2 worker(s)" and result.outcome.chunks == 2
+    assert _same(whole, result.settings[0]) == []
 
 
 def test_the_sweep_command_on_a_cluster_writes_what_it_writes_in_process(cluster, tmp_path, capsys):
@@ -260,3 +274,34 @@ def test_bad_runner_options_are_one_line(capsys):
 
 def _interrupt(payload, lo, hi, progress=None):
     raise KeyboardInterrupt
+
+
+def _without_wall(rows):
+    return [repr({k: v for k, v in r.items() if k != "wall_s"}) for r in rows]
+
+
+def test_every_study_flies_the_same_in_chunks_as_in_one_batch(cluster):
+    """The gain map (its own groups of gains), the circling cases (the robustness study's runner too)
+    and the fidelity study's case x plant blocks: rows identical, split or not."""
+    from sitl import circling_study as cs
+    from sitl import fidelity_study as fs
+    from sitl import gain_study as gs
+    values = {**SMALL, "references": 3, "duration_s": 4.0}
+    setting = _settings(values, RANDOM[:1])[0]
+    whole = gs.run_gain_map(setting, (0.5, 2.0), (1.5,))
+    split = gs.run_gain_map(setting, (0.5, 2.0), (1.5,), RunOptions(scheduler=cluster.scheduler_address, chunk=2))
+    assert split.outcome.chunks == 2 and len(whole.cells) == 2 * 1 * 2       # x gains x z gains x presets
+    assert _without_wall(whole.cells) == _without_wall(split.cells)
+    assert _same(whole.result, split.result) == []
+
+    cases = [cs.CASES[0], cs.CASES[2]]
+    one, _ = cs.run_cases(cases, values)
+    chunked, outcome = cs.run_cases(cases, values, RunOptions(workers=1, chunk=1))
+    assert outcome.chunks == 2 * 3 and [_without_wall(r) for r in one] == [_without_wall(r) for r in chunked]
+    assert _without_wall(one[0]) != _without_wall(one[1])          # the cases differ: the comparison can fail
+
+    small = {**values, "references": 2, "duration_s": 3.0, "presets": "SAOS"}
+    rows, _ = fs.run_cases([0], small)
+    chunked, outcome = fs.run_cases([0], small, RunOptions(workers=1, chunk=1))
+    assert outcome.chunks == 2 * 2 and _without_wall(rows) == _without_wall(chunked)
+    assert {r["plant"] for r in rows} == {"point_mass", "sixdof"}
