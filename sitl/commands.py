@@ -174,15 +174,25 @@ def run_options(args: argparse.Namespace):
 
 @contextlib.contextmanager
 def chunk_progress(out: Console, what: str):
-    """A progress bar fed by the runner: chunks done of all, the running chunk's share (in process), ETA."""
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[chunks]}"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True) as bar:
-        task = bar.add_task(what, total=None, chunks="starting")
+    """A progress bar fed by the runner: chunks done of all, the running chunks' share (reported by
+    the chunks themselves, in process or on the workers), ETA.
 
-        def update(done: int, total: int, partial: float) -> None:
-            bar.update(task, total=max(total, 1), completed=done + partial, chunks=f"{done}/{total} chunks")
+    The bar starts at the runner's first report, once its cluster is up: the embedded cluster forks
+    its workers, and the bar's refresh thread must not be writing to the terminal then."""
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[chunks]}"),
+                   TimeElapsedColumn(), TimeRemainingColumn(), console=out, transient=True)
+    task: list[Any] = []
 
+    def update(done: int, total: int, partial: float) -> None:
+        if not task:
+            bar.start()
+            task.append(bar.add_task(what, total=None, chunks="starting"))
+        bar.update(task[0], total=max(total, 1), completed=min(done + partial, total), chunks=f"{done}/{total} chunks")
+
+    try:
         yield update
+    finally:
+        bar.stop()
 
 
 def report_outcome(outcome, out: Console) -> bool:

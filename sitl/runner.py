@@ -51,7 +51,7 @@ from saos_companion.params import ConfigError
 Fly = Callable[..., Any]                       # fly(payload, lo, hi, progress=None) -> piece
 OnPiece = Callable[[int, int, int, Any], None]  # on_piece(block, lo, hi, piece)
 OnBlock = Callable[[int, list], None]           # on_block(block, [(lo, hi, piece), ...] in reference order)
-Progress = Callable[[int, int, float], None]    # progress(chunks done, chunks in all, fraction of the next)
+Progress = Callable[[int, int, float], None]    # progress(chunks done, chunks in all, the running chunks' share)
 # Default split: this many chunks per worker over the whole job. One: a batch step's cost is mostly a
 # fixed cost per tick (at 450 rows a tick costs ~60 % of one at 1800), so every further split of a
 # block costs CPU that more chunks per worker (better balance, a finer progress bar) do not win back.
@@ -250,8 +250,23 @@ def _hold(payload: Any) -> Any:
     return payload
 
 
-def _fly_remote(fly: Fly, payload: Any, lo: int, hi: int) -> Any:
-    return fly(payload, lo, hi, None)
+# A remote chunk reports its progress as Dask events on the job's topic, at most this often (in
+# fractions of the chunk): ~50 small messages per chunk, for a live bar and ETA.
+PROGRESS_STEP = 0.02
+
+
+def _fly_remote(fly: Fly, payload: Any, lo: int, hi: int, topic: str | None = None, chunk: str = "") -> Any:
+    report = None
+    if topic is not None:
+        from distributed import get_worker
+        worker = get_worker()
+        last = [-1.0]
+
+        def report(fraction: float) -> None:
+            if fraction - last[0] >= PROGRESS_STEP:
+                last[0] = fraction
+                worker.log_event(topic, [chunk, float(fraction)])
+    return fly(payload, lo, hi, report)
 
 
 @contextlib.contextmanager
@@ -356,10 +371,11 @@ class _Dask(_Collector):
             kits = {b: client.submit(_hold, self.blocks[b].payload, key=f"payload-{b}-{tag}", pure=False)
                     for b in sorted({c[0] for c in chunks})}
             where: dict[Any, tuple[int, int, int]] = {}
+            topic = self._follow(client, tag) if self.progress is not None else None
 
             def submit(b: int, lo: int, hi: int):
-                fut = client.submit(_fly_remote, self.blocks[b].fly, kits[b], lo, hi, pure=False,
-                                    key=f"chunk-{b}-{lo}-{hi}-{tag}")
+                key = f"chunk-{b}-{lo}-{hi}-{tag}"
+                fut = client.submit(_fly_remote, self.blocks[b].fly, kits[b], lo, hi, topic, key, pure=False, key=key)
                 where[fut] = (b, lo, hi)
                 return fut
 
@@ -367,6 +383,7 @@ class _Dask(_Collector):
             try:
                 for fut in pending:
                     b, lo, hi = where.pop(fut)
+                    self._settle_partial(fut.key)
                     if fut.status == "finished":
                         self.piece(b, lo, hi, fut.result())
                         self.done += 1
@@ -384,9 +401,44 @@ class _Dask(_Collector):
                 raise Interrupted(self.finish()) from None
             return self.finish()
         finally:
+            if self.progress is not None:
+                with contextlib.suppress(Exception):
+                    client.unsubscribe_topic(f"saos-progress-{tag}")
             client.close()
             if cluster is not None:
                 cluster.close()
+
+    def _follow(self, client, tag: str) -> str:
+        """Subscribe to the chunks' progress events: the running chunks' fractions feed the bar
+        between two chunks (the handler runs on the client's event loop thread)."""
+        self._partial: dict[str, float] = {}
+        self._settled_keys: set[str] = set()
+        self._lock = threading.RLock()
+        topic = f"saos-progress-{tag}"
+
+        def on_event(event) -> None:
+            key, fraction = event[1]
+            with self._lock:
+                if key in self._settled_keys:
+                    return
+                self._partial[key] = min(max(float(fraction), 0.0), 1.0)
+                self.tick(sum(self._partial.values()))      # under the lock: never after the last chunk's
+
+        client.subscribe_topic(topic, on_event)
+        return topic
+
+    def _settle_partial(self, key: str) -> None:
+        if self.progress is None:
+            return
+        with self._lock:
+            self._settled_keys.add(key)
+            self._partial.pop(key, None)
+
+    def tick(self, partial: float = 0.0) -> None:
+        if self.progress is not None and partial == 0.0 and getattr(self, "_partial", None):
+            with self._lock:
+                partial = sum(self._partial.values())
+        super().tick(partial)
 
     @staticmethod
     def _why(fut) -> str:

@@ -80,13 +80,15 @@ def test_a_sweep_flies_run_for_run_the_same_in_one_batch_in_chunks_and_on_two_wo
     assert whole.metrics["diverged"].size == 16 and len(set(whole.metrics["run_class"])) > 1
     seen = []
     for options in (RunOptions(workers=1, chunk=7), RunOptions(scheduler=cluster.scheduler_address, chunk=1)):
-        progress = []
-        result = run_sweep(settings, options, lambda done, total, part: progress.append((done, total)))
+        progress, parts = [], []
+        result = run_sweep(settings, options, lambda done, total, part: (progress.append((done, total)),
+                                                                         parts.append(part)))
         split = result.settings[0]
         assert _same(whole, split) == [], options
         assert list(split.reference_ids) == list(range(8))
         chunks = {1: 8, 7: 2}[options.chunk]
         assert result.outcome.chunks == chunks and progress[-1] == (chunks, chunks)
+        assert any(0.0 < p < 1.0 for p in parts)       # the running chunks report their share, on Dask too
         seen.append(result.outcome.where)
     assert "in this process" in seen[0] and "on 2 worker(s) of the Dask cluster at" in seen[1]
     # and the random knobs act (the comparison above has something to lose): without them, another run
