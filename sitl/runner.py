@@ -25,6 +25,9 @@ raises is flown again reference by reference, to name the reference that fails; 
 reference becomes one :class:`Failure` line, and :attr:`Outcome.missing_runs` counts the runs
 lost. Ctrl-C cancels every future and raises :class:`Interrupted` with what had arrived.
 
+``progress(chunks done, chunks in all, the running chunks' share)`` follows the job: a chunk reports
+the fraction it has flown, in this process directly, on Dask as events on the job's topic.
+
 A study calls it in a few lines::
 
     blocks = [Block(fly_setting, portable(job), job.references, label, runs_per_reference=len(groups))]
