@@ -48,13 +48,13 @@ def cluster():
     from distributed import LocalCluster
 
     from sitl.runner import _fast_start
-    with _fast_start():
+    with _fast_start():          # for the module: a killed worker's restart is forked too (quick)
         lc = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                           silence_logs=logging.ERROR)
-    try:
-        yield lc
-    finally:
-        lc.close()
+        try:
+            yield lc
+        finally:
+            lc.close()
 
 
 def _settings(values=SMALL, knobs=RANDOM):
@@ -143,6 +143,9 @@ def test_a_killed_worker_s_chunks_fly_again_elsewhere_with_the_same_result(clust
     assert pids.count(killed[0]) == 1        # it flew its first chunk only; its queue went to the others
     result = join_setting(job, [(lo, hi, piece[1]) for lo, hi, piece in outcome.pieces[0]])
     assert _same(whole, result) == []
+    from distributed import Client
+    with Client(cluster.scheduler_address, set_as_default=False) as client:
+        client.wait_for_workers(2, timeout=60)          # the nanny has restarted it, for the next tests
 
 
 @dataclass
