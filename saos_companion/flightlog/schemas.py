@@ -80,6 +80,75 @@ SCHEMAS: dict[str, dict] = {
         "throttle": NUMBER}, description="Simulator truth (SITL or sweep run)"),
 }
 
+# --- foxglove.SceneUpdate (the 3D scene: docs/live.md), with the primitives the scene uses ----------------------
+
+REAL = {"type": "number"}
+POINT3 = {"type": "object", "properties": {"x": REAL, "y": REAL, "z": REAL}, "required": ["x", "y", "z"]}
+ORIENTATION = {"type": "object", "properties": {"x": REAL, "y": REAL, "z": REAL, "w": REAL},
+               "required": ["x", "y", "z", "w"]}
+POSE = {"type": "object", "properties": {"position": POINT3, "orientation": ORIENTATION},
+        "required": ["position", "orientation"]}
+COLOR = {"type": "object", "properties": {"r": REAL, "g": REAL, "b": REAL, "a": REAL}, "required": ["r", "g", "b", "a"]}
+DURATION = {"type": "object", "title": "duration", "properties": {"sec": INTEGER, "nsec": {
+    "type": "integer", "minimum": 0, "maximum": 999999999}}, "required": ["sec", "nsec"]}
+
+
+def _list(item: dict) -> dict:
+    return {"type": "array", "items": item}
+
+
+def _prim(props: dict[str, Any]) -> dict:
+    return {"type": "object", "properties": props, "required": list(props)}
+
+
+INDICES = _list({"type": "integer", "minimum": 0})
+PRIMITIVES: dict[str, dict] = {     # the field layout of Foxglove's ArrowPrimitive, CubePrimitive, ...
+    "arrows": _prim({"pose": POSE, "shaft_length": REAL, "shaft_diameter": REAL, "head_length": REAL,
+                     "head_diameter": REAL, "color": COLOR}),
+    "cubes": _prim({"pose": POSE, "size": POINT3, "color": COLOR}),
+    "spheres": _prim({"pose": POSE, "size": POINT3, "color": COLOR}),
+    "cylinders": _prim({"pose": POSE, "size": POINT3, "bottom_scale": REAL, "top_scale": REAL, "color": COLOR}),
+    "lines": _prim({"type": {"type": "integer", "minimum": 0, "maximum": 2}, "pose": POSE, "thickness": REAL,
+                    "scale_invariant": BOOLEAN, "points": _list(POINT3), "color": COLOR, "colors": _list(COLOR),
+                    "indices": INDICES}),
+    "triangles": _prim({"pose": POSE, "points": _list(POINT3), "color": COLOR, "colors": _list(COLOR),
+                        "indices": INDICES}),
+    "texts": _prim({"pose": POSE, "billboard": BOOLEAN, "font_size": REAL, "scale_invariant": BOOLEAN,
+                    "color": COLOR, "text": STRING}),
+    "models": {"type": "array", "maxItems": 0},     # not used here
+}
+SCENE_ENTITY = {"type": "object", "properties": {
+    "timestamp": TIME, "frame_id": STRING, "id": STRING, "lifetime": DURATION, "frame_locked": BOOLEAN,
+    "metadata": _list({"type": "object", "properties": {"key": STRING, "value": STRING}, "required": ["key", "value"]}),
+    **{k: (_list(v) if k != "models" else v) for k, v in PRIMITIVES.items()}},
+    "required": ["timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata", *PRIMITIVES]}
+SCHEMAS["foxglove.SceneUpdate"] = _obj("foxglove.SceneUpdate", {
+    "deletions": _list({"type": "object", "properties": {"timestamp": TIME, "type": {"type": "integer", "minimum": 0,
+                                                                                      "maximum": 1}, "id": STRING},
+                        "required": ["timestamp", "type", "id"]}),
+    "entities": _list(SCENE_ENTITY)}, description="An update to the entities displayed in a 3D scene")
+
+
+# --- which schema each topic has (the flight log and the live view read this one table) -------------------------
+
+TOPIC_SCHEMAS: dict[str, str] = {
+    "/pose": "foxglove.PoseInFrame", "/tf": "foxglove.FrameTransforms", "/log": "foxglove.Log",
+    "/state/input": "saos.ControllerInput", "/control/step": "saos.StepRecord", "/control/setpoint": "saos.Setpoint",
+    "/supervisor": "saos.Supervisor", "/loop/timing": "saos.LoopTiming", "/search": "saos.Search",
+    "/truth/pose": "foxglove.PoseInFrame", "/truth/pose/tf": "foxglove.FrameTransforms", "/truth/state": "saos.PlantState",
+    "/scene": "foxglove.SceneUpdate", "/scene/live": "foxglove.SceneUpdate", "/scene/frames": "foxglove.FrameTransforms",
+}
+ANY = {"title": "saos.Any", "type": "object"}
+
+
+def schema_for(topic: str, payload: Any) -> tuple[str, dict]:
+    """(schema name, JSON Schema) of a topic; a raw MAVLink topic's comes from its message (``payload``)."""
+    if topic.startswith("/mavlink/"):
+        return f"saos.mavlink.{payload.get_type()}", mavlink_schema(payload)
+    name = TOPIC_SCHEMAS.get(topic)
+    return ("saos.Any", ANY) if name is None else (name, SCHEMAS[name])
+
+
 MAVLINK_TYPES = {"float": NUMBER, "double": NUMBER, "char": STRING}
 
 

@@ -36,7 +36,8 @@ from typing import Any, Callable
 from mcap.writer import CompressionType, Writer
 
 from .. import __version__
-from .schemas import SCHEMAS, mavlink_schema
+from .schemas import schema_for
+from .window import TickWindow
 
 PROFILE = ""
 QUEUE_SIZE = 100_000
@@ -84,24 +85,6 @@ def log_file_name(directory: Path, aircraft: str, kind: str = "flight") -> Path:
     return path
 
 
-class _Bell:
-    """A wake-up for one waiting thread, cheaper to ring than ``threading.Event.set`` (a bare lock release,
-    no Python-level condition): the control loop rings it once a tick."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._lock.acquire()
-
-    def ring(self) -> None:
-        try:
-            self._lock.release()
-        except RuntimeError:          # already rung and not yet heard
-            pass
-
-    def wait(self, timeout: float) -> None:
-        self._lock.acquire(timeout=timeout)
-
-
 class FlightLog:
     """``log(topic, payload, t_ns)`` from any thread; payload a dict, or a pymavlink message (raw topics)."""
 
@@ -134,9 +117,7 @@ class FlightLog:
         self.reported_drops = 0
         self.error: str | None = None
         self.closed = False
-        self.allow_until_ns: float = math.inf   # the writer's window ends here (0: a tick runs; inf: no loop)
-        self.wake = _Bell()                  # rung by resume() when the writer waits for it, and by close()
-        self._waiting = False
+        self.window = TickWindow()           # the writer works between the control loop's ticks
         self.thread = threading.Thread(target=self._run, name="saos-log", daemon=True)
         self.thread.start()
 
@@ -153,17 +134,12 @@ class FlightLog:
         self.queue.append((topic, self.clock() if t_ns is None else t_ns, payload))
 
     def pause(self) -> None:
-        """The control loop starts a tick: the writer waits (it shares the interpreter lock with the loop).
-        A plain store, no lock: the writer reads it before each item."""
-        self.allow_until_ns = 0
+        """The control loop starts a tick: the writer waits (``window.TickWindow``)."""
+        self.window.pause()
 
     def resume(self, until_ns: float = math.inf) -> None:
-        """The tick is done; the writer may work until ``until_ns`` (monotonic), shortly before the next one.
-        Wakes the writer if it waits (a writer that polled instead would contend for the interpreter lock
-        during the ticks)."""
-        self.allow_until_ns = until_ns
-        if self._waiting:
-            self.wake.ring()
+        """The tick is done; the writer may work until ``until_ns`` (monotonic), shortly before the next one."""
+        self.window.resume(until_ns)
 
     def defer(self, build: Callable[..., list[tuple[str, int, Any]]], *args: Any) -> None:
         """Entries built on the writer thread: ``build(*args)`` returns (topic, t_ns, payload) items. The
@@ -232,22 +208,10 @@ class FlightLog:
 
     # --- writer thread ----------------------------------------------------------------------
 
-    def _schema_for(self, topic: str, payload: Any) -> tuple[str, dict]:
-        if topic.startswith("/mavlink/"):
-            return f"saos.mavlink.{payload.get_type()}", mavlink_schema(payload)
-        name = {"/pose": "foxglove.PoseInFrame", "/truth/pose": "foxglove.PoseInFrame", "/tf": "foxglove.FrameTransforms",
-                "/truth/pose/tf": "foxglove.FrameTransforms", "/log": "foxglove.Log",
-                "/state/input": "saos.ControllerInput", "/control/step": "saos.StepRecord",
-                "/control/setpoint": "saos.Setpoint", "/supervisor": "saos.Supervisor",
-                "/loop/timing": "saos.LoopTiming", "/truth/state": "saos.PlantState", "/search": "saos.Search"}.get(topic)
-        if name is None:
-            return "saos.Any", {"title": "saos.Any", "type": "object"}
-        return name, SCHEMAS[name]
-
     def _channel(self, topic: str, payload: Any) -> int:
         cid = self.channels.get(topic)
         if cid is None:
-            name, schema = self._schema_for(topic, payload)
+            name, schema = schema_for(topic, payload)
             sid = self.schemas.get(name)
             if sid is None:
                 sid = self.writer.register_schema(name, "jsonschema", encode(schema))
@@ -287,22 +251,8 @@ class FlightLog:
             self._write("/log", t, {"timestamp": stamp(t), "level": 3, "message": f"log queue full: {n} messages "
                                     "dropped", "name": "saos-log", "file": "", "line": 0})
 
-    def _wait(self, ready: Callable[[], bool]) -> None:
-        """Until ``ready()``, or the bell (re-checked after announcing the wait, so a resume() in between is
-        not lost: it rings, and the wait returns at once)."""
-        self._waiting = True
-        try:
-            if not ready():
-                self.wake.wait(0.05)
-        finally:
-            self._waiting = False
-
-    def _window_open(self) -> bool:
-        return time.monotonic_ns() < self.allow_until_ns
-
     def _wait_for_window(self) -> None:
-        while not self.closed and not self._window_open():
-            self._wait(self._window_open)        # the window is over: until the loop's next resume()
+        self.window.wait_open(lambda: self.closed)   # the window is over: until the loop's next resume()
 
     def _run(self) -> None:
         next_flush = time.monotonic() + self.flush_s
@@ -323,7 +273,7 @@ class FlightLog:
                     self._report_drops()
                     return
                 else:                            # nothing queued: sleep until the loop's next window
-                    self._wait(lambda: bool(self.queue))
+                    self.window.wait(lambda: bool(self.queue))
                 now = time.monotonic()
                 if now >= next_flush:
                     self._report_drops()
@@ -339,8 +289,7 @@ class FlightLog:
 
     def close(self) -> None:
         """Drain, write the summary, close the file (idempotent)."""
-        self.allow_until_ns = math.inf
-        self.wake.ring()
+        self.window.release()
         if self.thread.is_alive():
             self.queue.append((None, 0, None))
             self.closed = True
