@@ -88,6 +88,11 @@ def cmd_sitl_map(args: argparse.Namespace) -> int:
                    getattr(args, "plant_model", None) or "point_mass")
 
 
+def cmd_sitl_scene(args: argparse.Namespace) -> int:
+    from sitl.commands import run_scene
+    return run_scene(args, out)
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from sitl.commands import run_sweep_command
     return run_sweep_command(args, out)
@@ -139,6 +144,15 @@ def _add_flight_setup_args(p: argparse.ArgumentParser, plant_models: Sequence[st
     p.add_argument("--wind", help="wind file (default ojf_ramp)")
     p.add_argument("--plant-model", choices=plant_models, default=argparse.SUPPRESS,
                    help="simulated aircraft: point_mass (default) or sixdof (rigid body + emulated autopilot)")
+
+
+def _add_live_args(p: argparse.ArgumentParser, default_port: str) -> None:
+    """``--live [PORT]`` and ``--live-host``: the Foxglove live view (docs/live.md)."""
+    p.add_argument("--live", nargs="?", const="", metavar="PORT",
+                   help=f"serve the live view to Foxglove over WebSocket (port {default_port}; needs the live extra: "
+                        "pip install 'saos-companion[live]')")
+    p.add_argument("--live-host", metavar="HOST", help="address the live view listens on (default 127.0.0.1, this "
+                                                      "computer only; 0.0.0.0: every network)")
 
 
 SIMULATOR_COMMANDS = ("sitl", "sweep", "study", "demo")
@@ -206,6 +220,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     sitl.add_argument("--duration", type=float, help="stop after this many simulated seconds")
     sitl.add_argument("--quiet", action="store_true", help="print nothing")
     sitl.add_argument("--log", metavar="FILE", help="log the simulator's truth (50 Hz) to this MCAP file")
+    _add_live_args(sitl, "8766, beside saos run --live's 8765")
     sitl.set_defaults(func=cmd_sitl_serve)
     sitl_sub = sitl.add_subparsers(dest="sitl_command", required=False)
     smap = sitl_sub.add_parser("map", help="draw where zero-throttle hovering is possible (excess-updraft map)")
@@ -228,6 +243,18 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                               "aircraft.controller.search.dwell_s=3")
     ssearch.add_argument("--out", default="search_study.csv", help="per-start CSV (default: %(default)s)")
     ssearch.set_defaults(func=cmd_sitl_search)
+    sscene = sitl_sub.add_parser("scene", help="the live view's 3D scene of a field (ramp, jet, zero-throttle soaring "
+                                               "region, wind) as a scene file for saos run --live --scene")
+    sscene.add_argument("--aircraft", default="eclipson_c", help="plant file or bundled name (configs/plant)")
+    sscene.add_argument("--wind", default="ojf_ramp", help="wind file or bundled name (configs/wind)")
+    sscene.add_argument("--out", default="scene.json", help="scene file to write (default: %(default)s)")
+    sscene.add_argument("--png", help="also draw the scene to this PNG (needs matplotlib)")
+    sscene.add_argument("--band", type=float, default=None, help="|excess updraft| [m/s] counted as soaring "
+                                                                 "(default 0.1)")
+    sscene.add_argument("--resolution", type=float, default=0.05, help="grid spacing [m] (default: %(default)s)")
+    sscene.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default=argparse.SUPPRESS,
+                        help="sixdof also requires the elevator to trim (default: point_mass)")
+    sscene.set_defaults(func=cmd_sitl_scene)
     sparams = sitl_sub.add_parser("params", help="list every plant, wind and sweep tunable")
     sparams.set_defaults(func=cmd_sitl_params)
 
@@ -242,6 +269,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     run.add_argument("--params", action="store_true", help="list every companion tunable and exit")
     run.add_argument("--log-dir", help="where the MCAP flight log goes (default: the file's log.directory, logs/)")
     run.add_argument("--no-log", action="store_true", help="do not write a flight log")
+    _add_live_args(run, "8765, or the file's live.port")
+    run.add_argument("--scene", help="the live view's scene: a scene file (saos sitl scene) or a bundled scene name "
+                                     "(default: the file's live.scene)")
     run.set_defaults(func=cmd_run)
 
     pre = sub.add_parser("preflight", help="before a flight: does everything the controller needs arrive from the "
@@ -258,6 +288,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     demo.add_argument("--plant-model", choices=PLANT_MODEL_CHOICES, default="point_mass",
                       help="the simulated aircraft (default %(default)s)")
     demo.add_argument("--no-log", action="store_true", help="do not write a flight log (default: logs/)")
+    _add_live_args(demo, "8765")
     demo.set_defaults(func=cmd_demo)
 
     logp = sub.add_parser("log", help="inspect MCAP flight logs: summary, plot, export, recover")
@@ -265,14 +296,16 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     for name, text in (("summary", "what happened: channels, states, presets, hover error, failsafes, timing"),
                        ("plot", "the paper's figure (throttle, AoA, attitude, position; switching shaded) and the "
                                 "trajectory, as PNG"),
-                       ("export", "one CSV per channel"), ("recover", "rewrite a crashed log as a complete one")):
+                       ("export", "one CSV per channel"), ("recover", "rewrite a crashed log as a complete one"),
+                       ("scene", "the 3D scene the log opens with, and the flight's trail, as PNG")):
         p = log_sub.add_parser(name, help=text)
         p.add_argument("file", help="an MCAP log written by saos run, saos sitl or saos sweep")
-        if name in ("plot", "export", "recover"):
+        if name in ("plot", "export", "recover", "scene"):
             p.add_argument("--out", help={"plot": "PNG to write (default FILE.png; the trajectory goes to "
                                                   "FILE_trajectory.png)",
                                           "export": "folder for the CSVs (default FILE_csv/)",
-                                          "recover": "output file (default FILE_recovered.mcap)"}[name])
+                                          "recover": "output file (default FILE_recovered.mcap)",
+                                          "scene": "PNG to write (default FILE_scene.png)"}[name])
         p.set_defaults(func=cmd_log)
 
     sweep = sub.add_parser("sweep", help="the paper's ablation: presets x random references, batched in-process")

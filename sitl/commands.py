@@ -62,6 +62,35 @@ def run_map(aircraft: str, wind: str, out_png: Path, band: float | None, resolut
     return 0
 
 
+def run_scene(args: argparse.Namespace, out: Console) -> int:
+    """``saos sitl scene``: the live view's scene geometry of a field, as a scene file (and a PNG)."""
+    from saos_companion.live.scene import save_scene, static_scene
+
+    from .scene import scene_for
+    if args.resolution <= 0.0 or not math.isfinite(args.resolution):
+        raise ConfigError([f"--resolution: expected a positive number of metres, got {args.resolution}"])
+    if args.band is not None and (args.band < 0.0 or not math.isfinite(args.band)):
+        raise ConfigError([f"--band: expected a non-negative number, got {args.band}"])
+    g = scene_for(args.aircraft, args.wind, args.resolution, args.band, getattr(args, "plant_model", None) or
+                  "point_mass")
+    target = Path(args.out)
+    try:
+        save_scene(g, target)
+    except OSError as exc:
+        raise ConfigError([f"--out {target}: cannot write there: {exc.strerror or exc}"]) from None
+    out.print(f"wrote {target}: {g.description}; {len(g.region)} region cells, {len(g.wind)} wind arrows "
+              f"(saos run --live --scene {target})")
+    if args.png:
+        try:
+            from saos_companion.live.render import render
+            render([static_scene(g, None, 0)], args.png, g.description)
+        except ImportError:
+            out.print("matplotlib is not installed (pip install 'saos-companion[plots]'): no PNG written")
+        else:
+            out.print(f"wrote {args.png}")
+    return 0
+
+
 def _sweep_values(args: argparse.Namespace) -> dict[str, Any]:
     import yaml
     values: dict[str, Any] = {}
@@ -288,11 +317,25 @@ def run_sitl(args, out: Console) -> int:
         truth = FlightLog(args.log, metadata={"sitl": {"flavour": cfg.flavour, "aircraft": cfg.aircraft,
                                                        "wind": cfg.wind, "start_ned_m": str(list(cfg.start_ned_m))}},
                           device=f"sitl-{cfg.aircraft}")
+    live = None
+    if args.live is not None:
+        try:
+            live = start_live(args, cfg, log)
+        except ConfigError:
+            if truth is not None:
+                truth.close()
+            raise
+        from saos_companion.live.server import LiveTruth
+        truth_sink = LiveTruth(live, truth)
+    else:
+        truth_sink = truth
     try:
-        server = SitlServer(cfg, log=log, truth_log=truth)
+        server = SitlServer(cfg, log=log, truth_log=truth_sink)
     except OSError as exc:
         if truth is not None:
             truth.close()
+        if live is not None:
+            live.close()
         raise ConfigError([f"saos sitl: {exc}" if isinstance(exc, SitlPortError)
                            else f"saos sitl: {exc.strerror or exc}"]) from None
     signal.signal(signal.SIGTERM, lambda *a: server.stop_event.set())
@@ -316,9 +359,32 @@ def run_sitl(args, out: Console) -> int:
         pass
     finally:
         server.stop()
+        if live is not None:
+            live.close()
         if truth is not None:
             truth.close()
     return 0
+
+
+SITL_LIVE_PORT = 8766        # beside the companion's 8765, so both serve on one machine
+
+
+def start_live(args, cfg, say):
+    """``saos sitl --live``: the simulator's truth (``/truth/pose``, ``/truth/state``, 50 Hz) and the field's scene
+    (computed here, from the simulated field) to Foxglove."""
+    from saos_companion.live.scene import start_items
+    from saos_companion.live.server import DEFAULT_HOST, LiveServer, parse_port, require_foxglove
+
+    from .scene import scene_for
+    require_foxglove()
+    port = parse_port(args.live, SITL_LIVE_PORT)
+    geometry = scene_for(cfg.plant or cfg.aircraft, cfg.wind, plant_model=cfg.plant_model)
+    live = LiveServer(args.live_host or DEFAULT_HOST, port, name="saos-sitl",
+                      start=lambda t: start_items(geometry, None, t))
+    say(f"live view: {live.url} (the simulator's truth and the field's scene; Foxglove: Open connection -> "
+        "Foxglove WebSocket)")
+    return live
+
 
 
 def _writable_out_dir(args: argparse.Namespace, prefix: str) -> Path:

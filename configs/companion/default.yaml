@@ -22,3 +22,5 @@ switch:
   rc_channel: 6
   rc_low_preset: BASE
   rc_high_preset: SAOS
+live:                              # saos run --live: the Foxglove view (docs/live.md)
+  scene: ojf_ramp-eclipson_c       # the bundled tunnel field's soaring region for this aircraft

@@ -1,4 +1,4 @@
-"""``saos log summary|plot|export|recover`` (called lazily by the CLI); they print."""
+"""``saos log summary|plot|export|recover|scene`` (called lazily by the CLI); they print."""
 
 from __future__ import annotations
 
@@ -39,12 +39,37 @@ def run_log_command(args, out: Console) -> int:
         folder = Path(args.out) if args.out else path.with_name(path.stem + "_csv")
         files = inspect.export_csv(log, folder)
         out.print(f"wrote {len(files)} CSV files to {folder}")
+    elif args.log_command == "scene":
+        _truncation_note(log, out)
+        png = Path(args.out) if args.out else path.with_name(path.stem + "_scene.png")
+        return draw_scene(log, png, out)
     elif args.log_command == "recover":
         target = Path(args.out) if args.out else path.with_name(path.stem + "_recovered.mcap")
         n = inspect.recover(log, target)
         state = "was truncated" if log.truncated else "was complete"
         out.print(f"{path} {state}: wrote {n} messages, {len(log.metadata)} metadata records and "
                   f"{len(log.attachments)} attachments to {target}")
+    return 0
+
+
+def draw_scene(log, png: Path, out: Console) -> int:
+    """The scene entities as the log recorded them (the static scene, the moving parts as they last were) and
+    the whole flight's path from ``/pose``, drawn headless (``live.render``)."""
+    from ..live.scene import LIVE_TOPIC, SCENE_TOPIC
+    updates = [m.data for m in log.messages if m.topic in (SCENE_TOPIC, LIVE_TOPIC)]
+    if not updates:
+        out.print(f"{log.path}: no 3D scene in this log (written before the live view existed, or not by saos run)")
+        return 1
+    path = [(m.data["pose"]["position"]["x"], m.data["pose"]["position"]["y"], m.data["pose"]["position"]["z"])
+            for m in log.topic("/pose")]
+    try:
+        from ..live.render import render
+        render(updates, png, f"{log.path.name}: the scene it opens with, and the flight's path",
+               [("flight path (/pose)", path, "#d4a017")] if path else (), skip=("label", "trail"))
+    except ImportError:
+        out.print("matplotlib is not installed (pip install 'saos-companion[plots]')")
+        return 1
+    out.print(f"wrote {png}")
     return 0
 
 

@@ -75,6 +75,17 @@ def stamp(t_ns: int) -> dict:
     return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
 
 
+def pose_items(position, q_wxyz, t: int, topic: str = "/pose", child: str = "aircraft") -> list[tuple[str, int, dict]]:
+    """A pose (NED, quaternion w, x, y, z) as foxglove.PoseInFrame on ``topic`` and its transform ned -> ``child``."""
+    w, x, y, z = q_wxyz
+    pos = {"x": position[0], "y": position[1], "z": position[2]}
+    rot = {"x": x, "y": y, "z": z, "w": w}
+    return [(topic, t, {"timestamp": stamp(t), "frame_id": "ned", "pose": {"position": pos, "orientation": rot}}),
+            ("/tf" if topic == "/pose" else topic + "/tf", t,
+             {"transforms": [{"timestamp": stamp(t), "parent_frame_id": "ned", "child_frame_id": child,
+                              "translation": pos, "rotation": rot}]})]
+
+
 def log_file_name(directory: Path, aircraft: str, kind: str = "flight") -> Path:
     now = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     path = Path(directory) / f"saos-{kind}-{aircraft}-{now}.mcap"
@@ -166,14 +177,8 @@ class FlightLog:
                           "file": "", "line": 0}, t)
 
     def pose(self, position, q_wxyz, t_ns: int | None = None, topic: str = "/pose", child: str = "aircraft") -> None:
-        t = self.clock() if t_ns is None else t_ns
-        w, x, y, z = q_wxyz
-        pos = {"x": position[0], "y": position[1], "z": position[2]}
-        rot = {"x": x, "y": y, "z": z, "w": w}
-        self.log(topic, {"timestamp": stamp(t), "frame_id": "ned", "pose": {"position": pos, "orientation": rot}}, t)
-        self.log("/tf" if topic == "/pose" else topic + "/tf",
-                 {"transforms": [{"timestamp": stamp(t), "parent_frame_id": "ned", "child_frame_id": child,
-                                  "translation": pos, "rotation": rot}]}, t)
+        for item in pose_items(position, q_wxyz, self.clock() if t_ns is None else t_ns, topic, child):
+            self.log(item[0], item[2], item[1])
 
     # --- parts --------------------------------------------------------------------------------
 

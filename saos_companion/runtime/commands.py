@@ -69,8 +69,58 @@ def close_flight_log(log, out: Console) -> None:
     out.print(f"log: {log.written} messages written{note} to {log.path}{parts}{err}")
 
 
+def scene_of(cfg):
+    """The scene geometry ``live.scene`` names (None: none configured)."""
+    if not cfg.live.scene:
+        return None
+    from ..live.scene import load_scene
+    return load_scene(cfg.live.scene)
+
+
+def log_scene(log, cfg, geometry) -> None:
+    """The 3D scene a log opens with (its moving parts follow from the ticks: ``recorder.LogSink``)."""
+    if log is not None:
+        from ..live.scene import start_items
+        log.log_many(start_items(geometry, cfg.safety.flight_box_ned_m, time.time_ns()))
+
+
+def start_live(comp: Companion, geometry, port: int, host: str, out: Console):
+    """The live view of this companion: its channels, the scene, the parameters through its command queue."""
+    from ..live.scene import start_items
+    from ..live.server import LiveServer
+    box = comp.cfg.safety.flight_box_ned_m
+    live = LiveServer(host, port, name=f"saos {comp.cfg.aircraft}", start=lambda t: start_items(geometry, box, t),
+                      post=comp.post, configured=comp.cfg.reference_ned_m)
+    comp.subscribe(live)
+    out.print(f"live view: {live.url} (Foxglove: Open connection -> Foxglove WebSocket; layout docs/foxglove/saos.json)")
+    return live
+
+
+def stop_live(live, out: Console) -> None:
+    if live is None:
+        return
+    live.close()
+    note = f", {live.dropped} ticks dropped (publisher behind)" if live.dropped else ""
+    err = f"; the live view stopped early: {live.error}" if live.error else ""
+    out.print(f"live view: {live.published} messages published{note}{err}")
+
+
+def live_overrides(args) -> dict:
+    from ..live.server import parse_port
+    over: dict = {}
+    if args.live is not None:
+        over["live.enabled"] = True
+        if args.live != "":
+            over["live.port"] = parse_port(args.live, 0)
+    if args.live_host:
+        over["live.host"] = args.live_host
+    return over
+
+
 def run_companion(args, out: Console) -> int:
-    overrides = {}
+    overrides = live_overrides(args)
+    if args.scene is not None:
+        overrides["live.scene"] = args.scene
     if args.connection:
         overrides["link.connection"] = args.connection
     if args.engage:
@@ -82,12 +132,23 @@ def run_companion(args, out: Console) -> int:
     if args.no_log:
         overrides["log.enabled"] = False
     cfg = load_companion_config(args.config, overrides)
+    geometry = scene_of(cfg)                     # a bad scene file or a missing package: before anything opens
+    if cfg.live.enabled:
+        from ..live.server import require_foxglove
+        require_foxglove()
     try:
         link = MavLink(cfg.link)                 # first: no log file for a link that cannot open
     except LinkError as exc:
         raise ConfigError([str(exc)]) from None
     log = open_flight_log(cfg, args.config, out)
     comp = Companion(cfg, link=link, log=log)
+    log_scene(log, cfg, geometry)
+    try:
+        live = start_live(comp, geometry, cfg.live.port, cfg.live.host, out) if cfg.live.enabled else None
+    except ConfigError:
+        comp.close()
+        close_flight_log(log, out)
+        raise
     previous = _install_sigterm(comp)
     try:
         if args.engage_now:
@@ -106,6 +167,7 @@ def run_companion(args, out: Console) -> int:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     print_summary(comp, out)
+    stop_live(live, out)
     close_flight_log(log, out)
     return 0
 
@@ -146,6 +208,14 @@ def run_demo(args, out: Console) -> int:
     """SITL in a subprocess + the companion here: engage, BASE then SAOS, summary."""
     if not (args.duration >= 10 and math.isfinite(args.duration)):
         raise ConfigError([f"--duration: expected at least 10 seconds, got {args.duration}"])
+    live_over = live_overrides(args)
+    if live_over:
+        from ..live.server import require_foxglove
+        require_foxglove()
+    from sitl.autopilot.config import load_sitl_config     # a simulator command: it may compute the scene
+    from sitl.scene import scene_for
+    sitl_cfg = load_sitl_config("default", {"flavour": args.flavour, "plant_model": args.plant_model})
+    geometry = scene_for(sitl_cfg.plant or sitl_cfg.aircraft, sitl_cfg.wind, plant_model=sitl_cfg.plant_model)
     port = free_udp_port()
     sitl = subprocess.Popen([sys.executable, "-m", "saos_companion.cli", "sitl", "--flavour", args.flavour,
                              "--plant-model", args.plant_model,
@@ -159,11 +229,16 @@ def run_demo(args, out: Console) -> int:
     # both processes share this machine: the demo gives the staleness checks room (0.25 s, default 0.1 s)
     cfg = load_companion_config("default", {"link.connection": f"udpin:127.0.0.1:{port}", "engage.mode": "request",
                                             "preset": "BASE", "log.enabled": not args.no_log,
-                                            "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25})
+                                            "safety.telemetry_timeout_s": 0.25, "safety.pose_timeout_s": 0.25,
+                                            **live_over})
     log = open_flight_log(cfg, "default", out, kind="demo")
     comp = Companion(cfg, on_event=lambda e: out.print(f"{e.t_s:7.2f} s  {e.source}: {e.text}"), log=log)
+    log_scene(log, cfg, geometry)
+    live = None
     previous = _install_sigterm(comp)
     try:
+        if cfg.live.enabled:
+            live = start_live(comp, geometry, cfg.live.port, cfg.live.host, out)
         t_end = time.monotonic() + 10.0
         while comp.heartbeat_ns is None and time.monotonic() < t_end and sitl.poll() is None:
             comp.tick()
@@ -190,6 +265,7 @@ def run_demo(args, out: Console) -> int:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     print_summary(comp, out)
+    stop_live(live, out)
     close_flight_log(log, out)
     if log is not None:
         out.print(f"inspect it: saos log summary {log.path}   (or open it in Foxglove)")

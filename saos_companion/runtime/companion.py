@@ -89,13 +89,18 @@ class Companion:
         self._imu_arrived = False
         self._period_error_us: float | None = None      # the running tick's (the log's, without a ring lookup)
         self._record_messages = False
+        self._windows: list = []          # subscribers that work between ticks (pause/resume)
         if log is not None:
             self.subscribe(LogSink(log))
 
     def subscribe(self, sink) -> None:
         """A consumer of every tick (the flight log; a live view): ``sink.publish(bundle)`` gets each tick's
-        ``recorder.TickBundle`` on the loop thread and must return at once (queue it, work elsewhere)."""
+        ``recorder.TickBundle`` on the loop thread and must return at once (queue it, work elsewhere). A sink
+        with ``pause()`` and ``resume(until_ns)`` is told when each tick starts and until when it may work
+        after it (``flightlog.window``)."""
         self.recorder.subscribe(sink)
+        if hasattr(sink, "pause") and hasattr(sink, "resume"):
+            self._windows.append(sink)
         if not self._record_messages:
             self._record_messages = True
             self.link.on_send = lambda msg: self._sent.append((self.clock(), msg))
@@ -194,8 +199,8 @@ class Companion:
     # --- the tick -------------------------------------------------------------------------------
 
     def tick(self, now_ns: int | None = None) -> Actions:
-        if self.log is not None:
-            self.log.pause()
+        for w in self._windows:
+            w.pause()
         started = time.monotonic_ns()
         try:
             self._drain()
@@ -208,8 +213,9 @@ class Companion:
             self._record(acts, sent)
             return acts
         finally:
-            if self.log is not None:   # the writer may work until shortly before the next tick
-                self.log.resume(started + self.period_ns - WRITER_MARGIN_NS)
+            until = started + self.period_ns - WRITER_MARGIN_NS   # the writers may work until shortly before
+            for w in self._windows:                               # the next tick
+                w.resume(until)
 
     def _execute(self, acts: Actions) -> bool:
         """Send what the core decided; whether the setpoint left."""
@@ -292,9 +298,9 @@ class Companion:
             self.watchdog.stopping()  # an orderly stop: the pings end on purpose
 
     def _run(self, duration_s: float | None, on_tick: Callable[["Companion"], None] | None) -> None:
-        if self.log is not None:
-            # should the log writer still hold the interpreter lock when the loop wakes up, a short switch
-            # interval (default 5 ms) makes it hand over within a millisecond
+        if self._windows:
+            # should a writer (the log's, the live view's) still hold the interpreter lock when the loop wakes
+            # up, a short switch interval (default 5 ms) makes it hand over within a millisecond
             sys.setswitchinterval(LOGGING_SWITCH_INTERVAL_S)
         if self.cfg.loop.trigger == "telemetry":
             return self._run_on_telemetry(duration_s, on_tick)

@@ -101,6 +101,18 @@ class LogConfig:
 
 
 @dataclass(frozen=True)
+class LiveConfig:
+    """The live view (docs/live.md): a Foxglove WebSocket server beside the loop."""
+
+    enabled: bool = param(False, "serve the live view while flying (saos run --live turns it on)")
+    port: int = param(8765, "its TCP port (Foxglove's default; 0: any free one, printed)", min=0, max=65535)
+    host: str = param("127.0.0.1", "address it listens on: 127.0.0.1 this computer only; 0.0.0.0 every network "
+                      "(anyone who reaches it can change the preset and the reference)")
+    scene: str = param("", "the 3D scene's geometry: a scene file (saos sitl scene writes one) or a bundled scene "
+                       "name (ojf_ramp-eclipson_c); empty: the flight box, the reference and the trail only")
+
+
+@dataclass(frozen=True)
 class CompanionConfig:
     aircraft: str = param("eclipson_c", "aircraft file (configs/aircraft) with the controller's settings")
     preset: str = param("", "preset at start (default: the aircraft file's)")
@@ -113,6 +125,7 @@ class CompanionConfig:
     switch: SwitchConfig = section(SwitchConfig)
     loop: LoopConfig = section(LoopConfig)
     log: LogConfig = section(LogConfig)
+    live: LiveConfig = section(LiveConfig)
 
     def check(self) -> list[tuple[str, str]]:
         b = self.safety.flight_box_ned_m

@@ -17,6 +17,7 @@ from typing import Any, Callable, Protocol
 
 from ..control.indi import MODE_NAMES
 from ..flightlog.writer import LEVEL, stamp
+from ..live.scene import LiveScene
 from .core import Event, Received, TickRecord
 from .history import SampleRing
 
@@ -45,13 +46,25 @@ class Sink(Protocol):
 
 
 class LogSink:
-    """The MCAP flight log as a subscriber: one queue entry per tick, expanded on the writer thread."""
+    """The MCAP flight log as a subscriber: one queue entry per tick, expanded on the writer thread into the
+    tick's channels and the 3D scene's moving parts (``live.scene.LiveScene``: the same entities a live
+    view shows), and working between ticks."""
 
     def __init__(self, log):
         self.log = log
+        self.scene = LiveScene()
 
     def publish(self, bundle: TickBundle) -> None:
-        self.log.defer(channels, bundle)
+        self.log.defer(self._build, bundle)
+
+    def _build(self, bundle: TickBundle) -> list[tuple[str, int, Any]]:
+        return channels(bundle) + self.scene.update(bundle)
+
+    def pause(self) -> None:
+        self.log.pause()
+
+    def resume(self, until_ns: float) -> None:
+        self.log.resume(until_ns)
 
 
 class Recorder:
