@@ -39,6 +39,7 @@ DEFAULT_HOST = "127.0.0.1"
 QUEUE_TICKS = 2_000           # ticks queued at most (20 s at 100 Hz); beyond, the oldest go
 BACKLOG = 1_024               # messages the SDK holds per client before it drops the oldest
 STATIC_EVERY_S = 5.0          # the static scene again this often (and at once when a client subscribes to it)
+STOP_WAIT_S = 2.0             # how long closing waits for the clients to take the server's close
 MISSING = ("the live view needs the foxglove-sdk package, which is not installed here: "
            "pip install 'saos-companion[live]'")
 
@@ -78,7 +79,8 @@ class LiveServer:
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "saos",
                  start: Callable[[int], list[tuple[str, int, Any]]] | None = None,
                  post: Callable[[Any], None] | None = None, configured: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 queue_ticks: int = QUEUE_TICKS, clock: Callable[[], int] = time.time_ns):
+                 queue_ticks: int = QUEUE_TICKS, clock: Callable[[], int] = time.time_ns,
+                 static_every_s: float = STATIC_EVERY_S):
         foxglove, capability, listener_base = _foxglove()
         self._fox = foxglove
         self.start_items = start
@@ -89,8 +91,10 @@ class LiveServer:
         self.channels: dict[str, Any] = {}
         self.queue: deque = deque()
         self.queue_ticks = queue_ticks
+        self.static_every_s = static_every_s
         self.dropped = 0
-        self.published = 0
+        self.published = 0                    # messages handed to the SDK (for subscribed channels)
+        self.published_bytes = 0
         self.error: str | None = None
         self.scene = LiveScene()
         self.window = TickWindow()
@@ -98,6 +102,7 @@ class LiveServer:
         self._shown: dict[str, Any] | None = None   # the parameter values the clients last got
         self._static_due = True
         self.closed = False
+        self.stop_pending = False             # closed, but a client had not taken the close (see close())
         server = self
 
         class Listener(listener_base):        # the SDK's threads call these
@@ -190,8 +195,10 @@ class LiveServer:
         if callable(payload):
             payload = payload()
         data = payload.to_dict() if topic.startswith("/mavlink/") else payload
-        ch.log(encode(data), log_time=t_ns)
+        raw = encode(data)
+        ch.log(raw, log_time=t_ns)
         self.published += 1
+        self.published_bytes += len(raw)
 
     def _tick(self, bundle) -> None:
         for item in channels(bundle) + self.scene.update(bundle):
@@ -214,13 +221,13 @@ class LiveServer:
                 self._emit(*item)
 
     def _run(self) -> None:
-        next_static = time.monotonic() + STATIC_EVERY_S
+        next_static = time.monotonic() + self.static_every_s
         while not self.closed:
             try:
                 if self._static_due or time.monotonic() >= next_static:
                     self.window.wait_open(lambda: self.closed)
                     self._static()
-                    next_static = time.monotonic() + STATIC_EVERY_S
+                    next_static = time.monotonic() + self.static_every_s
                 if not self.queue:
                     self.window.wait(lambda: bool(self.queue) or self.closed, 0.1)
                     continue
@@ -236,10 +243,16 @@ class LiveServer:
                 self.closed = True
 
     def close(self) -> None:
+        """Stop publishing and the server. The SDK's ``stop`` waits for every client to take its close, which
+        a client that stopped reading never does: it gets ``STOP_WAIT_S``, then is left to the process's exit
+        (``stop_pending``), so the end of a flight never waits for a laptop."""
         self.closed = True
         self.window.release()
         self.thread.join(timeout=5)
-        self.server.stop()
+        stopper = threading.Thread(target=self.server.stop, name="saos-live-stop", daemon=True)
+        stopper.start()
+        stopper.join(STOP_WAIT_S)
+        self.stop_pending = stopper.is_alive()
 
 
 class LiveTruth:

@@ -102,7 +102,8 @@ def stop_live(live, out: Console) -> None:
     live.close()
     note = f", {live.dropped} ticks dropped (publisher behind)" if live.dropped else ""
     err = f"; the live view stopped early: {live.error}" if live.error else ""
-    out.print(f"live view: {live.published} messages published{note}{err}")
+    slow = "; a client that stopped reading was left behind" if live.stop_pending else ""
+    out.print(f"live view: {live.published} messages published{note}{err}{slow}")
 
 
 def live_overrides(args) -> dict:
