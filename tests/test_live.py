@@ -315,7 +315,7 @@ def test_live_flight_poses_match_the_log_and_a_parameter_set_changes_the_preset(
     log = open_log(next(tmp_path.glob("saos-flight-*.mcap")))
     logged = {m.log_time_ns: m.data for m in log.topic("/pose")}
     live_poses = c.messages["/pose"]
-    assert len(live_poses) > 200
+    assert len(live_poses) > 100
     for t_ns, payload in live_poses:       # each the log's, to the nanosecond (its stamp and its log time)
         assert logged.get(t_ns) == payload, t_ns
         assert payload["timestamp"] == {"sec": t_ns // 10 ** 9, "nsec": t_ns % 10 ** 9}
@@ -337,3 +337,44 @@ def test_live_flight_poses_match_the_log_and_a_parameter_set_changes_the_preset(
     assert first <= min(m.log_time_ns for m in log.messages if m.topic == "/pose")
     assert {"ramp", "soaring_region", "flight_box"} <= {e["id"] for e in log.topic("/scene")[0].data["entities"]}
     assert TOPIC_SCHEMAS["/scene"] == schemas["/scene"] == "foxglove.SceneUpdate"
+
+
+# --- the bundled layout ------------------------------------------------------------------------------
+
+def _leaves(node) -> list[str]:
+    return [node] if isinstance(node, str) else _leaves(node["first"]) + _leaves(node["second"])
+
+
+def _field_exists(schema: dict, path: str) -> bool:
+    """Whether a Foxglove message path's fields (``a.b[0]``) are in the JSON Schema."""
+    node = schema
+    for part in path.split("."):
+        name, *index = part.replace("]", "").split("[")
+        node = node.get("properties", {}).get(name)
+        if node is None:
+            return False
+        for _ in index:
+            node = node.get("items")
+            if node is None:
+                return False
+    return True
+
+
+def test_the_bundled_layout_names_only_channels_and_fields_we_publish():
+    layout = json.loads((ROOT / "docs" / "foxglove" / "saos.json").read_text())
+    panels = layout["configById"]
+    assert sorted(_leaves(layout["layout"])) == sorted(panels)          # every panel placed, every place set
+    kinds = {pid.split("!")[0] for pid in panels}
+    assert {"3D", "Plot", "StateTransitions", "RosOut", "Parameters"} <= kinds
+    paths = [s["value"] for cfg in panels.values() for s in cfg.get("paths", [])]
+    paths += [cfg["topicPath"] for cfg in panels.values() if "topicPath" in cfg]
+    topics = [t for cfg in panels.values() for t in cfg.get("topics", {})]
+    topics += [cfg["topicToRender"] for cfg in panels.values() if "topicToRender" in cfg]
+    assert len(paths) >= 10 and {"/scene", "/scene/live", "/pose"} <= set(topics)
+    for topic in topics:
+        assert topic in TOPIC_SCHEMAS, topic
+    for path in paths:
+        topic = next(t for t in sorted(TOPIC_SCHEMAS, key=len, reverse=True) if path.startswith(t))
+        rest = path[len(topic):].lstrip(".")
+        assert not rest or _field_exists(SCHEMAS[TOPIC_SCHEMAS[topic]], rest), path
+    assert panels["3D!saos"]["followTf"] == "world"                      # the frame scene.world_frames adds

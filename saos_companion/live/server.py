@@ -4,8 +4,9 @@ A subscriber of the companion (``Companion.subscribe``): ``publish(bundle)`` on 
 appends the tick's bundle to a bounded queue (a full queue drops the oldest, counted) and returns. A thread
 of its own turns each bundle into the flight log's channels (``recorder.channels``, the same topics,
 schemas and JSON as the MCAP file, stamped with the same Unix times) plus the scene's moving parts
-(``scene.LiveScene``), and hands them to the SDK, which sends them to every subscribed client. A channel
-nobody subscribes to costs nothing past its first message: its payload is never built. Like the log's
+(``scene.LiveScene``), and hands them to the SDK, which sends them to every subscribed client. Each channel
+goes out at most ``rate_hz`` (events always: a person watching needs no more, and the log keeps every
+message); a channel nobody subscribes to costs nothing past its first message: its payload is never built. Like the log's
 writer, the thread works only between ticks (``flightlog.window``), so it never holds the interpreter lock
 when the loop wakes up. A client that stops reading costs bounded memory: the SDK keeps at most
 ``BACKLOG`` messages per client and drops the oldest.
@@ -36,6 +37,8 @@ from .scene import FRAMES_TOPIC, SCENE_TOPIC, LiveScene
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = "127.0.0.1"
+DEFAULT_RATE_HZ = 50.0
+UNTHROTTLED = ("/log",)       # every event goes out
 QUEUE_TICKS = 2_000           # ticks queued at most (20 s at 100 Hz); beyond, the oldest go
 BACKLOG = 1_024               # messages the SDK holds per client before it drops the oldest
 STATIC_EVERY_S = 5.0          # the static scene again this often (and at once when a client subscribes to it)
@@ -80,7 +83,7 @@ class LiveServer:
                  start: Callable[[int], list[tuple[str, int, Any]]] | None = None,
                  post: Callable[[Any], None] | None = None, configured: tuple[float, float, float] = (0.0, 0.0, 0.0),
                  queue_ticks: int = QUEUE_TICKS, clock: Callable[[], int] = time.time_ns,
-                 static_every_s: float = STATIC_EVERY_S):
+                 static_every_s: float = STATIC_EVERY_S, rate_hz: float = DEFAULT_RATE_HZ):
         foxglove, capability, listener_base = _foxglove()
         self._fox = foxglove
         self.start_items = start
@@ -91,6 +94,8 @@ class LiveServer:
         self.channels: dict[str, Any] = {}
         self.queue: deque = deque()
         self.queue_ticks = queue_ticks
+        self.min_interval_ns = int(1e9 / rate_hz)
+        self._last_sent: dict[str, int] = {}  # topic -> the log time of its last message out
         self.static_every_s = static_every_s
         self.dropped = 0
         self.published = 0                    # messages handed to the SDK (for subscribed channels)
@@ -201,9 +206,13 @@ class LiveServer:
         self.published_bytes += len(raw)
 
     def _tick(self, bundle) -> None:
-        for item in channels(bundle) + self.scene.update(bundle):
+        last = self._last_sent
+        for topic, t_ns, payload in channels(bundle) + self.scene.update(bundle):
+            if topic not in UNTHROTTLED and t_ns - last.get(topic, -self.min_interval_ns) < self.min_interval_ns:
+                continue
+            last[topic] = t_ns
             self.window.wait_open(lambda: self.closed)     # a control tick may have started meanwhile
-            self._emit(*item)
+            self._emit(topic, t_ns, payload)
         shown = live_params.values(bundle.record, self.configured)
         if shown != self._shown and self.post is not None:
             self._shown = shown

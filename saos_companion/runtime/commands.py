@@ -90,7 +90,7 @@ def start_live(comp: Companion, geometry, port: int, host: str, out: Console):
     from ..live.server import LiveServer
     box = comp.cfg.safety.flight_box_ned_m
     live = LiveServer(host, port, name=f"saos {comp.cfg.aircraft}", start=lambda t: start_items(geometry, box, t),
-                      post=comp.post, configured=comp.cfg.reference_ned_m)
+                      post=comp.post, configured=comp.cfg.reference_ned_m, rate_hz=comp.cfg.live.rate_hz)
     comp.subscribe(live)
     out.print(f"live view: {live.url} (Foxglove: Open connection -> Foxglove WebSocket; layout docs/foxglove/saos.json)")
     return live

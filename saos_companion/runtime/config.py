@@ -110,6 +110,8 @@ class LiveConfig:
                       "(anyone who reaches it can change the preset and the reference)")
     scene: str = param("", "the 3D scene's geometry: a scene file (saos sitl scene writes one) or a bundled scene "
                        "name (ojf_ramp-eclipson_c); empty: the flight box, the reference and the trail only")
+    rate_hz: float = param(50.0, "each channel goes out at most this often (events always; the flight log keeps "
+                           "every message)", "Hz", min=1.0, max=1000.0)
 
 
 @dataclass(frozen=True)
