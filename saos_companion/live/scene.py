@@ -263,6 +263,10 @@ def start_items(g: SceneGeometry | None, flight_box: Sequence[float] | None, t_n
 
 # --- the moving parts ------------------------------------------------------------------------------
 
+def _mm(p: Sequence[float]) -> tuple[float, float, float]:
+    return round(float(p[0]), 4), round(float(p[1]), 4), round(float(p[2]), 4)
+
+
 class LiveScene:
     """The scene's moving parts from the ticks (``recorder.TickBundle``): the reference and where it has been
     (the search's moves, or an operator's), the aircraft's trail over the last ``trail_s`` (a point every
@@ -282,12 +286,12 @@ class LiveScene:
     def update(self, b) -> list[tuple[str, int, dict]]:
         r = b.record
         t = r.t_ns + b.unix_offset_ns
-        moved = not self.moves or self.moves[-1] != r.reference_ned_m
+        moved = not self.moves or self.moves[-1] != _mm(r.reference_ned_m)
         if moved:
-            self.moves.append(r.reference_ned_m)
+            self.moves.append(_mm(r.reference_ned_m))
             del self.moves[:-self.moves_kept]
         if r.position_ned_m is not None and (self.next_sample_ns is None or r.t_ns >= self.next_sample_ns):
-            self.trail.append(r.position_ned_m)
+            self.trail.append(_mm(r.position_ned_m))     # a tenth of a millimetre: half the JSON, as seen
             del self.trail[:-self.trail_n]
             self.next_sample_ns = r.t_ns + self.sample_ns
         if not moved and self.next_update_ns is not None and r.t_ns < self.next_update_ns:

@@ -106,6 +106,7 @@ class LiveServer:
         self.latest = None                    # the last tick's record (the parameters' values in force)
         self._shown: dict[str, Any] | None = None   # the parameter values the clients last got
         self._static_due = True
+        self._static_bytes: list[tuple[str, bytes]] = []     # the start items, encoded once (see _static)
         self.closed = False
         self.stop_pending = False             # closed, but a client had not taken the close (see close())
         server = self
@@ -130,6 +131,10 @@ class LiveServer:
             raise ConfigError([f"--live: cannot serve on {host}:{port}: {exc}"]) from None
         self.port = self.server.port
         self.host = host
+        if start is not None:      # built and encoded once, here, before the loop runs: the static scene takes
+            for topic, _, payload in start(clock()):      # ~10 ms, more than a window between two ticks
+                self._channel(topic, payload)
+                self._static_bytes.append((topic, encode(payload)))
         self.thread = threading.Thread(target=self._run, name="saos-live", daemon=True)
         self.thread.start()
 
@@ -224,10 +229,15 @@ class LiveServer:
                 self.server.publish_status(e.text, level.Warning if e.level != "info" else level.Info)
 
     def _static(self) -> None:
+        """The start items again (their stamps the start's: the entities live until replaced)."""
         self._static_due = False
-        if self.start_items is not None:
-            for item in self.start_items(self.clock()):
-                self._emit(*item)
+        t = self.clock()
+        for topic, raw in self._static_bytes:
+            ch = self.channels[topic]
+            if ch.has_sinks():
+                ch.log(raw, log_time=t)
+                self.published += 1
+                self.published_bytes += len(raw)
 
     def _run(self) -> None:
         next_static = time.monotonic() + self.static_every_s
