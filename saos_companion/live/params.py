@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..control.presets import PRESETS
+from ..control.presets import FLYABLE_PRESETS, PRESETS
 from ..control.search import STATE_NAMES
 from ..runtime.operator import SEARCH_ACTIONS, Command, MoveReference, Refuse, Search, SetPreset
 
@@ -53,7 +53,8 @@ class LiveParam:
 
 
 LIVE_PARAMS: tuple[LiveParam, ...] = (
-    LiveParam("preset", "controller preset: " + ", ".join(PRESETS), "", lambda r, ref: r.preset, _preset),
+    LiveParam("preset", "controller preset: " + ", ".join(FLYABLE_PRESETS) + " (SAOS = AOS-E-SW)", "",
+              lambda r, ref: r.preset, _preset),
     LiveParam("reference_offset_ned_m", "reference = the configured one (reference_ned_m) + this offset, NED "
               "(inside safety.flight_box_ned_m)", "m",
               lambda r, ref: [round(a - b, 6) for a, b in zip(r.reference_ned_m, ref)], _offset),
