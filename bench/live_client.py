@@ -13,6 +13,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from foxglove_client import FoxgloveClient  # noqa: E402
+from websockets.exceptions import ConnectionClosed  # noqa: E402
 
 
 def main() -> None:
@@ -24,8 +25,11 @@ def main() -> None:
         c.pump(1.0)
         while True:
             time.sleep(1.0)
-    while True:                     # read, not decoded: the decoding is Foxglove's, on its own computer
-        c.ws.recv()
+    try:
+        while True:                 # read, not decoded: the decoding is Foxglove's, on its own computer
+            c.ws.recv()
+    except ConnectionClosed:        # the bench closed the server: done
+        pass
 
 
 if __name__ == "__main__":

@@ -6,13 +6,14 @@ The simulated autopilot runs in its own process (as on a real link); the compani
   loop;
 - the age of the IMU sample at the moment the setpoint is sent, with the deadline schedule and with
   the telemetry-triggered loop (`loop.trigger: telemetry`);
-- the live view's cost: interleaved pairs, both logging as ``saos run`` does, without and with the Foxglove
-  server and one client in its own process subscribed to every channel (reading; and one that stops
-  reading), at 100 and 500 Hz: period error, the tick's duration and the loop thread's CPU time per tick,
-  each pair's ratio.
+- the live view's cost: one flight per case, logging as ``saos run`` does, one Foxglove client in its own
+  process subscribed to every channel (reading; and one that stops reading), the live view switched on and
+  off every 0.5 s (interleaved at that grain, so that this shared machine's noise hits both alike), at 100
+  and 500 Hz: the tick's duration, the loop thread's CPU time per tick, the period error, each on phase
+  against the off phase that follows it.
 Targets: p99 period error <= 0.5 ms at 500 Hz; latency p99 <= 1 ms; the live view within 10 % of without.
 
-    python bench/loop.py [--seconds 8] [--live-only] [--pairs 8] [--pair-seconds 2]
+    python bench/loop.py [--seconds 8] [--live-only] [--live-seconds 30]
 """
 
 from __future__ import annotations
@@ -74,82 +75,96 @@ def _cpu_timed(c: Companion) -> list:
     return cpu
 
 
-def live_run(port: int, rate: float, seconds: float, client: str | None) -> dict:
-    """One run, logging as ``saos run`` does: engaged, then ``seconds`` measured; ``client``: None (no live
-    view), "reading" or "stalled"."""
+def live_alternating(port: int, rate: float, seconds: float, client: str, phase_s: float = 0.5) -> dict:
+    """One flight, logging as ``saos run`` does, a client in its own process connected throughout (``reading``
+    or ``stalled``), the live view subscribed and unsubscribed every ``phase_s``: so that the machine's state
+    (other processes, CPU frequency) is the same for both, phase by phase. Per phase: the tick's duration, the
+    loop thread's CPU time per tick, the period error and the time handing the tick to the subscribers."""
     from saos_companion.flightlog.writer import FlightLog
     from saos_companion.live.server import LiveServer
     with tempfile.TemporaryDirectory() as d:
         log = FlightLog(Path(d) / "flight.mcap")
         c = companion(port, rate, log=log)
-        live = proc = None
-        if client is not None:
-            live = LiveServer(port=0, post=c.post, configured=c.cfg.reference_ned_m, rate_hz=c.cfg.live.rate_hz)
-            c.subscribe(live)
-            proc = subprocess.Popen([sys.executable, str(Path(__file__).with_name("live_client.py")), str(live.port)]
-                                    + (["--stall"] if client == "stalled" else []))
-            end = time.monotonic() + 30
-            while not any(ch.has_sinks() for ch in live.channels.values()) and time.monotonic() < end:
-                c.run(0.2)                    # flying while the client connects and subscribes
-        c.run(1.0)                            # both: the same second before the measurement
-        for q in (c.stats.period_error_us, c.stats.tick_us):
-            q.clear()
-        overruns = c.stats.overruns
+        live = LiveServer(port=0, post=c.post, configured=c.cfg.reference_ned_m, rate_hz=c.cfg.live.rate_hz)
+        c.subscribe(live)
+        proc = subprocess.Popen([sys.executable, str(Path(__file__).with_name("live_client.py")), str(live.port)]
+                                + (["--stall"] if client == "stalled" else []))
+        end = time.monotonic() + 30
+        while not any(ch.has_sinks() for ch in live.channels.values()) and time.monotonic() < end:
+            c.run(0.2)                        # flying while the client connects and subscribes
+        c.run(1.0)
+        phases: list[dict] = []
         cpu = _cpu_timed(c)
-        c.run(seconds)
+        state = {"on": True, "next": time.monotonic() + phase_s, "start": 0}
+
+        def toggle(comp: Companion) -> None:  # on the loop thread, between ticks
+            if time.monotonic() < state["next"]:
+                return
+            st = comp.stats
+            n = len(st.tick_us)
+            k = slice(state["start"], n)
+            phases.append({"on": state["on"], "tick": np.median(np.array(st.tick_us)[k]),
+                           "cpu": np.median(np.array(cpu)[k]) / 1e3,
+                           "p99": np.percentile(np.abs(np.array(st.period_error_us)[k]), 99),
+                           "hand": np.median(np.array(st.log_us)[k])})
+            state["start"], state["next"], state["on"] = n, time.monotonic() + phase_s, not state["on"]
+            if state["on"]:
+                comp.subscribe(live)
+            else:
+                comp.unsubscribe(live)
+        for q in (c.stats.period_error_us, c.stats.tick_us, c.stats.log_us):
+            q.clear()
+        cpu.clear()
+        c.run(seconds, on_tick=toggle)
+        engaged = c.supervisor.state == State.ENGAGED
         c.close()
-        published = 0
-        if live is not None:
-            if client == "stalled":           # else closing would wait for it (LiveServer.close)
-                proc.kill()
-            live.close()
+        if client == "stalled":               # else closing would wait for it (LiveServer.close)
             proc.kill()
-            proc.wait()
-            published = live.published
+        live.close()
+        proc.kill()
+        proc.wait()
         log.close()
-    pe = np.abs(np.array(c.stats.period_error_us))
-    return {"p50": np.median(pe), "p99": np.percentile(pe, 99), "max": pe.max(), "tick": np.median(c.stats.tick_us),
-            "tick99": np.percentile(c.stats.tick_us, 99), "cpu": np.median(cpu) / 1e3,
-            "overruns": c.stats.overruns - overruns, "published": published,
-            "engaged": c.supervisor.state == State.ENGAGED}
+    on = [p for p in phases[2:] if p["on"]]   # the first two: settling
+    off = [p for p in phases[2:] if not p["on"]]
+    n = min(len(on), len(off))
+    ratio = {m: sorted(100 * (a[m] / b[m] - 1) for a, b in zip(on[:n], off[:n])) for m in ("tick", "cpu", "p99")}
+    med = {w: {m: float(np.median([p[m] for p in ps])) for m in ("tick", "cpu", "p99", "hand")}
+           for w, ps in (("on", on), ("off", off))}
+    return {"med": med, "ratio": ratio, "phases": n, "published": live.published, "engaged": engaged}
 
 
-def live_tables(port: int, pairs: int, seconds: float, console: Console) -> None:
+def live_tables(port: int, seconds: float, console: Console) -> None:
+    t = Table(title=f"the live view's cost, engaged, logging (as saos run), SITL and one Foxglove client in their own "
+                    f"processes; one {seconds:g} s flight per row, the live view on and off every 0.5 s")
+    for col in ("rate", "client", "live view", "tick median", "tick CPU time", "period error p99",
+                "handing to subscribers", "tick: on/off - 1", "CPU: on/off - 1", "p99: on/off - 1", "published"):
+        t.add_column(col, justify="left" if col in ("client", "live view") else "right")
     for rate in (100.0, 500.0):
-        t = Table(title=f"the live view's cost at {rate:g} Hz, engaged, logging (as saos run), SITL in its own process; "
-                        f"medians of {pairs} interleaved pairs of {seconds:g} s, the client in its own process")
-        for col in ("live view", "period error p50", "p99", "max", "tick median", "tick p99", "tick CPU time",
-                    "overruns", "published", "tick vs without", "CPU vs without", "p99 vs without"):
-            t.add_column(col, justify="right" if col != "live view" else "left")
         for client in ("reading", "stalled"):
-            runs = {None: [], client: []}
-            for _ in range(pairs):            # interleaved, so that the machine's noise hits both alike
-                for k in (None, client):
-                    runs[k].append(live_run(port, rate, seconds, k))
-            med = {k: {m: float(np.median([r[m] for r in v])) for m in v[0]} for k, v in runs.items()}
+            r = live_alternating(port, rate, seconds, client)
 
-            def pair(m: str) -> str:
-                d = sorted(100 * (a[m] / b[m] - 1) for a, b in zip(runs[client], runs[None]))
-                return f"{float(np.median(d)):+.1f} % ({d[0]:+.0f} .. {d[-1]:+.0f})"
-            for k, name in ((None, "without (baseline)"), (client, f"with one client, {client}")):
-                r = med[k]
-                extra = (pair("tick"), pair("cpu"), pair("p99")) if k is not None else ("", "", "")
-                t.add_row(name, f"{r['p50']:.0f} us", f"{r['p99']:.0f} us", f"{r['max']:.0f} us", f"{r['tick']:.0f} us",
-                          f"{r['tick99']:.0f} us", f"{r['cpu']:.0f} us", f"{r['overruns']:.0f}",
-                          f"{int(sum(x['published'] for x in runs[k]))}", *extra)
-            if not all(r["engaged"] for v in runs.values() for r in v):
-                console.print("[yellow]a run was not engaged throughout (a failsafe): see the overruns[/]")
-        console.print(t)
-    console.print("target: tick and period error with the live view and one client within 10 % of without "
-                  "(the pair columns: median over the pairs of with / without - 1, and its range)")
+            def q(m: str) -> str:
+                d = r["ratio"][m]
+                return f"{float(np.median(d)):+.1f} % ({np.percentile(d, 25):+.0f} .. {np.percentile(d, 75):+.0f})"
+            for w in ("off", "on"):
+                m = r["med"][w]
+                t.add_row(f"{rate:g} Hz" if w == "off" else "", client if w == "off" else "", w,
+                          f"{m['tick']:.0f} us", f"{m['cpu']:.0f} us", f"{m['p99']:.0f} us", f"{m['hand']:.1f} us",
+                          *((q("tick"), q("cpu"), q("p99"), str(r["published"])) if w == "on" else ("",) * 4),
+                          end_section=w == "on")
+            if not r["engaged"]:
+                console.print(f"[yellow]{rate:g} Hz, {client}: the flight was not engaged to the end (a failsafe)[/]")
+    console.print(t)
+    console.print("target: tick and period error with the live view and one client within 10 % of without (medians "
+                  "over the phase pairs of on / off - 1, and their quartiles; 'handing to subscribers' is the loop thread's own work for "
+                  "the log and, when on, the live view)")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=8.0)
-    ap.add_argument("--live-only", action="store_true", help="only the live view's pairs")
-    ap.add_argument("--pairs", type=int, default=8, help="interleaved pairs for the live view")
-    ap.add_argument("--pair-seconds", type=float, default=2.0, help="flight measured per run of a pair")
+    ap.add_argument("--live-only", action="store_true", help="only the live view's table")
+    ap.add_argument("--live-seconds", type=float, default=30.0, help="flight per row of the live view's table")
     args = ap.parse_args()
     console = Console(width=170)
     port = free_udp_port()
@@ -160,7 +175,7 @@ def main() -> None:
         warm.run(2.0)
         warm.close()
         if args.live_only:
-            live_tables(port, args.pairs, args.pair_seconds, console)
+            live_tables(port, args.live_seconds, console)
             return
         timing = Table(title="loop timing, engaged, SITL in its own process on loopback")
         for col in ("rate", "scheduler", "interval error p50", "p99", "max", "lateness p99", "overruns",
@@ -195,7 +210,7 @@ def main() -> None:
             c.close()
         console.print(lat)
         console.print("targets: period error p99 <= 0.5 ms at 500 Hz; latency p99 <= 1 ms")
-        live_tables(port, args.pairs, args.pair_seconds, console)
+        live_tables(port, args.live_seconds, console)
     finally:
         sitl.terminate()
         sitl.wait(timeout=5)

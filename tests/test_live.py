@@ -337,6 +337,13 @@ def test_live_flight_poses_match_the_log_and_a_parameter_set_changes_the_preset(
     assert first <= min(m.log_time_ns for m in log.messages if m.topic == "/pose")
     assert {"ramp", "soaring_region", "flight_box"} <= {e["id"] for e in log.topic("/scene")[0].data["entities"]}
     assert TOPIC_SCHEMAS["/scene"] == schemas["/scene"] == "foxglove.SceneUpdate"
+    # saos log scene draws it: the soaring region's green (its alpha over the white background) is there
+    png = tmp_path / "scene.png"
+    assert main(["log", "scene", str(log.path), "--out", str(png)]) == 0
+    import matplotlib.image
+    rgb = matplotlib.image.imread(png)[..., :3]
+    green = (rgb[..., 1] - rgb[..., 0] > 0.2) & (rgb[..., 1] - rgb[..., 2] > 0.1)
+    assert green.mean() > 0.01, green.mean()
 
 
 # --- the bundled layout ------------------------------------------------------------------------------

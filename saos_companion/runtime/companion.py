@@ -105,6 +105,14 @@ class Companion:
             self._record_messages = True
             self.link.on_send = lambda msg: self._sent.append((self.clock(), msg))
 
+    def unsubscribe(self, sink) -> None:
+        """No more ticks for ``sink`` (call it on the loop thread between ticks, e.g. from ``run``'s
+        ``on_tick``). Its window stays as the last tick left it, closed once that window has passed: what its
+        worker still holds waits, and goes out between ticks should it be subscribed again."""
+        self.recorder.sinks.remove(sink)
+        if sink in self._windows:
+            self._windows.remove(sink)
+
     # --- command sources (any thread) -------------------------------------------------------------
 
     def post(self, command: Command) -> None:
