@@ -16,6 +16,7 @@ import math
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -226,17 +227,23 @@ def test_a_client_that_stops_reading_costs_bounded_memory_and_the_loop_goes_on()
             client.pump(0.05)
         received, sent = client.bytes, live.published_bytes
         assert received > 0
-        longest, ticks0 = 0, f.ticks
-        for k in range(30):                        # 6 s of flight; the client reads nothing meanwhile
-            if k == 10:                            # by now the kernel's buffers and the SDK's backlog are full
-                rss0, sent_full = rss_mb(), live.published_bytes
-            f.run(0.2)
-            longest = max(longest, len(live.queue))
-        assert f.ticks - ticks0 == pytest.approx(600, abs=2)
+        longest, ticks0, runs = 0, f.ticks, 0
+        end = time.monotonic() + 90                # a bound for a frozen machine, not a measurement
+
+        def fly_until(published: float) -> None:   # the client reads nothing meanwhile; the static scene's
+            nonlocal longest, runs                 # repeats come by the wall clock, so by bytes, not by seconds
+            while live.published_bytes < published and time.monotonic() < end:
+                f.run(0.2)
+                runs += 1
+                longest = max(longest, len(live.queue))
+        fly_until(sent + 16e6)                     # by now the kernel's buffers and the SDK's backlog are full
+        rss0, sent_full = rss_mb(), live.published_bytes
+        fly_until(sent_full + 16e6)
+        assert f.ticks - ticks0 == pytest.approx(20 * runs, abs=2)       # every tick of the flight ran
         stalled, late = live.published_bytes - sent, live.published_bytes - sent_full
         grew_mb = rss_mb() - rss0
         assert live.error is None and longest <= 100
-        assert late > 8e6                           # it kept publishing through the stall (the SDK did not block)
+        assert late >= 16e6                         # it kept publishing through the stall (the SDK did not block)
         assert grew_mb < late / 2e6, f"{grew_mb:.1f} MB while {late / 1e6:.0f} MB were published"
         client.pump(2.0)
         got = client.bytes - received               # what was held for it: the kernel's buffers, the backlog
