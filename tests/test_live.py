@@ -253,6 +253,29 @@ def test_a_client_that_stops_reading_costs_bounded_memory_and_the_loop_goes_on()
         live.close()
 
 
+def test_a_live_view_unsubscribed_between_ticks_gets_no_more_and_resumes_when_subscribed_again():
+    """What bench/loop.py switches every 0.5 s: after ``Companion.unsubscribe`` the server is handed no tick
+    and told of no tick's start; subscribed again, both resume."""
+    from saos_companion.live.server import LiveServer
+    f = SimFlight("px4")
+    live = LiveServer(port=0)
+    try:
+        f.comp.subscribe(live)
+        f.run(0.1)
+        stamp = live.latest.t_ns
+        assert stamp == f.records[-1].t_ns
+        f.comp.unsubscribe(live)
+        pauses = live.window.allow_until_ns
+        f.run(0.1)
+        assert live.latest.t_ns == stamp and live.window.allow_until_ns == pauses
+        f.comp.subscribe(live)
+        f.run(0.1)
+        assert live.latest.t_ns == f.records[-1].t_ns and live.window.allow_until_ns != pauses
+        assert f.comp.recorder.sinks.count(live) == 1 and f.comp._windows.count(live) == 1
+    finally:
+        live.close()
+
+
 def test_a_port_in_use_and_a_missing_package_are_one_line(tmp_path, monkeypatch, capsys):
     from saos_companion.live.server import MISSING, LiveServer
     live = LiveServer(port=0)
