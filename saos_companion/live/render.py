@@ -39,7 +39,7 @@ def render(updates: Iterable[dict], path, title: str = "", extra_lines: Sequence
         for e in u.get("entities", []):
             entities[e["id"]] = e
     fig = plt.figure(figsize=(9, 6.2), dpi=110)
-    ax = fig.add_subplot(projection="3d")
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)   # drawn in order: the path on top
     xs: list[float] = []
     for eid, e in entities.items():
         if eid in skip or e["frame_id"] != "ned":
@@ -70,7 +70,7 @@ def render(updates: Iterable[dict], path, title: str = "", extra_lines: Sequence
     for label, pts, colour in extra_lines:
         w = [(p[0], -p[1], -p[2]) for p in pts]
         if w:
-            ax.plot(*zip(*w), color=colour, lw=1.4, label=label)
+            ax.plot(*zip(*w), color=colour, lw=1.4, label=label, zorder=10)
             xs += [c for p in w for c in p]
     if xs:
         x, y, z = xs[0::3], xs[1::3], xs[2::3]
