@@ -93,20 +93,15 @@ def live_alternating(port: int, rate: float, seconds: float, client: str, phase_
         while not any(ch.has_sinks() for ch in live.channels.values()) and time.monotonic() < end:
             c.run(0.2)                        # flying while the client connects and subscribes
         c.run(1.0)
-        phases: list[dict] = []
+        bounds: list[tuple[bool, int, int]] = []   # (live view on, first tick, end): measured after the flight
         cpu = _cpu_timed(c)
         state = {"on": True, "next": time.monotonic() + phase_s, "start": 0}
 
-        def toggle(comp: Companion) -> None:  # on the loop thread, between ticks
+        def toggle(comp: Companion) -> None:  # on the loop thread, between ticks: no more work than a switch
             if time.monotonic() < state["next"]:
                 return
-            st = comp.stats
-            n = len(st.tick_us)
-            k = slice(state["start"], n)
-            phases.append({"on": state["on"], "tick": np.median(np.array(st.tick_us)[k]),
-                           "cpu": np.median(np.array(cpu)[k]) / 1e3,
-                           "p99": np.percentile(np.abs(np.array(st.period_error_us)[k]), 99),
-                           "hand": np.median(np.array(st.log_us)[k])})
+            n = len(comp.stats.tick_us)
+            bounds.append((state["on"], state["start"], n))
             state["start"], state["next"], state["on"] = n, time.monotonic() + phase_s, not state["on"]
             if state["on"]:
                 comp.subscribe(live)
@@ -117,6 +112,14 @@ def live_alternating(port: int, rate: float, seconds: float, client: str, phase_
         cpu.clear()
         c.run(seconds, on_tick=toggle)
         engaged = c.supervisor.state == State.ENGAGED
+        st = c.stats
+        tick, err, hand, cpu_us = (np.asarray(st.tick_us), np.abs(np.asarray(st.period_error_us)),
+                                   np.asarray(st.log_us), np.asarray(cpu) / 1e3)
+        phases = [{"on": on, "tick": np.median(tick[a:b]), "cpu": np.median(cpu_us[a:b]),
+                   "hand": np.median(hand[a:b])} for on, a, b in bounds]
+        # the period error's p99 over every tick of a kind's phases (a phase at 100 Hz has 50: its p99 a maximum)
+        p99 = {w: float(np.percentile(np.concatenate([err[a:b] for on, a, b in bounds[2:] if on == (w == "on")]), 99))
+               for w in ("on", "off")}
         c.close()
         if client == "stalled":               # else closing would wait for it (LiveServer.close)
             proc.kill()
@@ -127,9 +130,10 @@ def live_alternating(port: int, rate: float, seconds: float, client: str, phase_
     on = [p for p in phases[2:] if p["on"]]   # the first two: settling
     off = [p for p in phases[2:] if not p["on"]]
     n = min(len(on), len(off))
-    ratio = {m: sorted(100 * (a[m] / b[m] - 1) for a, b in zip(on[:n], off[:n])) for m in ("tick", "cpu", "p99")}
-    med = {w: {m: float(np.median([p[m] for p in ps])) for m in ("tick", "cpu", "p99", "hand")}
+    ratio = {m: sorted(100 * (a[m] / b[m] - 1) for a, b in zip(on[:n], off[:n])) for m in ("tick", "cpu")}
+    med = {w: {**{m: float(np.median([p[m] for p in ps])) for m in ("tick", "cpu", "hand")}, "p99": p99[w]}
            for w, ps in (("on", on), ("off", off))}
+    ratio["p99"] = 100 * (p99["on"] / p99["off"] - 1)
     return {"med": med, "ratio": ratio, "phases": n, "published": live.published, "engaged": engaged}
 
 
@@ -150,14 +154,16 @@ def live_tables(port: int, seconds: float, console: Console) -> None:
                 m = r["med"][w]
                 t.add_row(f"{rate:g} Hz" if w == "off" else "", client if w == "off" else "", w,
                           f"{m['tick']:.0f} us", f"{m['cpu']:.0f} us", f"{m['p99']:.0f} us", f"{m['hand']:.1f} us",
-                          *((q("tick"), q("cpu"), q("p99"), str(r["published"])) if w == "on" else ("",) * 4),
+                          *((q("tick"), q("cpu"), f"{r['ratio']['p99']:+.1f} %", str(r["published"])) if w == "on"
+                            else ("",) * 4),
                           end_section=w == "on")
             if not r["engaged"]:
                 console.print(f"[yellow]{rate:g} Hz, {client}: the flight was not engaged to the end (a failsafe)[/]")
     console.print(t)
-    console.print("target: tick and period error with the live view and one client within 10 % of without (medians "
-                  "over the phase pairs of on / off - 1, and their quartiles; 'handing to subscribers' is the loop thread's own work for "
-                  "the log and, when on, the live view)")
+    console.print("target: tick and period error with the live view and one client within 10 % of without (tick, CPU: "
+                  "medians over the phase pairs of on / off - 1, and their quartiles; the period error's p99 over "
+                  "all ticks of a kind; 'handing to subscribers' is the loop thread's own work for the log and, "
+                  "when on, the live view)")
 
 
 def main() -> None:
