@@ -152,7 +152,7 @@ def table(rows: list[dict[str, Any]]) -> list[str]:
 
 def offsets_table(rows: list[dict[str, Any]]) -> list[str]:
     """Markdown: the largest mean |offset| (along / across / up) over the settings, per configuration."""
-    lines = ["| configuration | max mean |offset| along | across | up | where (up) |", "|---|---|---|---|---|"]
+    lines = ["| configuration | along | across | up | where (up) |", "|---|---|---|---|---|"]
     for c in dict.fromkeys(label(r) for r in rows):
         mine = [r for r in rows if label(r) == c]
         worst = {}
