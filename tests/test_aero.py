@@ -97,3 +97,22 @@ def test_bad_polar_files_are_clear(tmp_path):
     bad.write_text("a,cl,cd\n" + "\n".join(f"{i},x,0.1" for i in range(10)))
     with pytest.raises(ConfigError, match="not a number"):
         _read_polar_csv(bad, "a", "cl", "cd")
+
+
+@pytest.mark.parametrize("name", ["eclipson_c", "seal_g1500"])
+def test_lift_and_drag_at_once_is_lift_and_drag_one_by_one(name):
+    # the controller's step uses the combined call; its drag must carry the induced term the
+    # bundled aircraft files declare, and its slopes must be the finite differences of its values
+    model = aero_model(load_aircraft_config(name).aero)
+    assert model.induced_drag_factor > 0
+    alpha = np.linspace(-1.4, 1.4, 701)
+    cl, dcl, cd, dcd = model.lift_and_drag(alpha, NUMPY)
+    for got, want in zip((cl, dcl, cd, dcd), (*model.lift(alpha, NUMPY), *model.drag(alpha, NUMPY))):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    h = 1e-6
+    up, down = model.lift_and_drag(alpha + h, NUMPY), model.lift_and_drag(alpha - h, NUMPY)
+    np.testing.assert_allclose(dcd, (up[2] - down[2]) / (2 * h), atol=1e-5)
+    np.testing.assert_allclose(dcl, (up[0] - down[0]) / (2 * h), atol=1e-5)
+    for i in (0, 350, 700):
+        one = model.lift_and_drag(float(alpha[i]), SCALAR)
+        assert one == pytest.approx((cl[i], dcl[i], cd[i], dcd[i]), abs=1e-12)

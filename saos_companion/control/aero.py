@@ -143,8 +143,11 @@ class AeroModel:
     def lift_and_drag(self, alpha: Any, xp: Any = NUMPY) -> tuple[Any, Any, Any, Any]:
         """``lift`` and ``drag`` at once: (CL, dCL/dalpha, CD, dCD/dalpha)."""
         y, dy, yd, dyd = self.polar.evaluate(self._alpha_polar(alpha), xp)
-        return (self.cl_scale * y + self.cl_offset, (self.cl_scale / self.aoa_scale) * dy,
-                self.cd_scale * yd + self.cd_offset, (self.cd_scale / self.aoa_scale) * dyd)
+        cl, dcl = self.cl_scale * y + self.cl_offset, (self.cl_scale / self.aoa_scale) * dy
+        cd, dcd = self.cd_scale * yd + self.cd_offset, (self.cd_scale / self.aoa_scale) * dyd
+        if self.induced_drag_factor:
+            cd, dcd = cd + self.induced_drag_factor * cl * cl, dcd + 2.0 * self.induced_drag_factor * cl * dcl
+        return cl, dcl, cd, dcd
 
 
 def _read_polar_csv(path: Path, alpha_col: str, cl_col: str, cd_col: str) -> tuple[np.ndarray, ...]:
