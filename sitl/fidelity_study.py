@@ -18,7 +18,7 @@ import csv
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from .plant import PLANT_MODELS
 
@@ -115,11 +115,12 @@ MECHANISM_VARIANTS: list[tuple[str, dict[str, Any]]] = [
 
 
 def sideslip_mechanism(refs: int, duration_s: float, seed: int = 1, heading_deg: float = 4.0,
-                       out=sys.stdout) -> list[dict[str, Any]]:
+                       out: TextIO | None = None) -> list[dict[str, Any]]:
     """How a heading error becomes roll and lateral drift: with the heading disturbance on, BASE and
     AOS-SW (yz) from trim at the same references; per plant the regression over every controller tick
     (after 5 s, active runs) of the across-wind acceleration, the roll and the roll *tracking error*
     (roll - commanded roll) on the sideslip."""
+    out = out or sys.stdout          # looked up per call: a default bound at import keeps a stale stream
     import numpy as np
 
     from .sweep import draw_references, draw_starts, load_sweep_params, resolve_settings, run_setting
@@ -176,8 +177,9 @@ def _fmt(v: Any) -> str:
     return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
-def print_tables(rows: list[dict[str, Any]], out=sys.stdout) -> None:
+def print_tables(rows: list[dict[str, Any]], out: TextIO | None = None) -> None:
     """One markdown table per case: the presets down, both plants side by side."""
+    out = out or sys.stdout
     for case in dict.fromkeys(r["case"] for r in rows):
         out.write(f"\n### {case}\n\n| configuration | plant | conv. | div. (std/stall/left) | RMS roll | RMS lateral | "
                   "|offset| along/across/up | reduced alloc. |\n|---|---|---|---|---|---|---|---|\n")
@@ -193,9 +195,10 @@ KEY_CONFIGS = (("BASE", "-"), ("AOS-E", "-"), ("AOS-SW", "yz"), ("AOS-E-SW", "yz
                ("AOS-E-SW", "xy"))
 
 
-def compact_tables(rows: list[dict[str, Any]], out=sys.stdout) -> None:
+def compact_tables(rows: list[dict[str, Any]], out: TextIO | None = None) -> None:
     """Two tables over every case: converged/diverged, then roll, lateral error and altitude offset,
     for the key configurations on both plants (point mass | 6-DOF in each cell)."""
+    out = out or sys.stdout
     index = {(r["case"], r["plant"], r["preset"], r["variant"]): r for r in rows}
     cases = list(dict.fromkeys(r["case"] for r in rows))
     names = ["BASE", "AOS-E", "AOS-SW (yz)", "SAOS (yz)", "AOS-SW (xy)", "SAOS (xy)"]
