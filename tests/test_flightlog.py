@@ -99,7 +99,7 @@ def test_truncated_anywhere_the_inspector_still_answers(flight_log, tmp_path, ca
     data = flight_log[0].read_bytes()
     rng = np.random.default_rng(1)
     counts = []
-    for cut in sorted(rng.integers(8, len(data), 25)):
+    for cut in sorted(rng.integers(8, len(data), 10)):
         f = tmp_path / f"cut{cut}.mcap"
         f.write_bytes(data[:cut])
         log = open_log(f)

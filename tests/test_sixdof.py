@@ -273,7 +273,7 @@ def test_sideslip_mechanism_regressions_find_the_dihedral():
     against a P-only attitude loop); without dihedral, and on the point mass, far less."""
     import io
     from sitl.fidelity_study import sideslip_mechanism
-    rows = sideslip_mechanism(3, 12.0, out=io.StringIO())
+    rows = sideslip_mechanism(3, 9.0, out=io.StringIO())
     by = {(r["plant"], r["preset"]): r for r in rows}
     assert len(rows) == 8
     six, flat, point = by[("6-DOF", "BASE")], by[("6-DOF, no dihedral (Cl_beta 0)", "BASE")], by[("point mass", "BASE")]

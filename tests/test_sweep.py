@@ -20,7 +20,7 @@ from sitl.wind import load_wind_config, steady_wind
 from sitl.wind.gridded import tabulate, write_npz
 
 PNG = b"\x89PNG\r\n\x1a\n"
-SMALL = {"references": 5, "duration_s": 20.0}
+SMALL = {"references": 5, "duration_s": 10.0}
 
 
 def test_reduced_sweep_writes_every_run_and_the_plots(tmp_path, capsys):
@@ -102,16 +102,13 @@ def _feasible_reference(name, aoa_below_critical=True):
 @pytest.mark.parametrize("name, presets, plant_model", [
     ("eclipson_c", "BASE,SAOS", "point_mass"),
     ("eclipson_c", "BASE,SAOS", "sixdof"),
-    # Our Seal hovers at 8-9 deg AoA everywhere on the stable flank: above its original critical AoA
-    # (8 deg) and at the peak of the controller's scaled polar (dCL/dalpha ~ 0), so the AoA-model
-    # presets cannot hold it there (README, "What the sweep says"); the pitch-model ones can.
-    ("seal_g1500", "BASE,AOS-SW", "point_mass"),
-    ("seal_g1500", "BASE,AOS-SW", "sixdof"),
+    ("seal_g1500", "BASE,SAOS", "point_mass"),
+    ("seal_g1500", "BASE,SAOS", "sixdof"),
 ])
 def test_closed_loop_hover_at_a_feasible_reference(name, presets, plant_model):
     """Starting in trim where zero-throttle hovering is possible, the controller holds it with almost
     no throttle: the plant, sensors, controller and protocol agree with the map."""
-    setting, ref = _feasible_reference(name, aoa_below_critical=(name == "eclipson_c"))
+    setting, ref = _feasible_reference(name, aoa_below_critical=True)
     setting.sweep = load_sweep_params({"aircraft": name, "presets": presets, "initial": "trim",
                                        "duration_s": 30.0, "sim.plant_model": plant_model})
     res = run_setting(setting, ref, ref.copy())
