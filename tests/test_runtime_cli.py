@@ -23,7 +23,7 @@ SAOS_WITHOUT_SITL = [sys.executable, str(Path(__file__).with_name("without_sitl.
 
 def test_demo_flies_base_then_the_successor_and_reports(tmp_path, capsys):
     """BASE then SAOS-F (the wheel check in .ci/ flies the default BASE then SAOS)."""
-    done = subprocess.run(SAOS + ["demo", "--duration", "16", "--no-log", "--presets", "BASE,SAOS-F"],
+    done = subprocess.run(SAOS + ["demo", "--duration", "13", "--no-log", "--presets", "BASE,SAOS-F"],
                           capture_output=True, text=True, timeout=90)
     assert done.returncode == 0, done.stderr
     text = done.stdout

@@ -83,7 +83,8 @@ class LiveServer:
                  start: Callable[[int], list[tuple[str, int, Any]]] | None = None,
                  post: Callable[[Any], None] | None = None, configured: tuple[float, float, float] = (0.0, 0.0, 0.0),
                  queue_ticks: int = QUEUE_TICKS, clock: Callable[[], int] = time.time_ns,
-                 static_every_s: float = STATIC_EVERY_S, rate_hz: float = DEFAULT_RATE_HZ):
+                 static_every_s: float = STATIC_EVERY_S, rate_hz: float = DEFAULT_RATE_HZ,
+                 backlog: int = BACKLOG):
         foxglove, capability, listener_base = _foxglove()
         self._fox = foxglove
         self.start_items = start
@@ -126,7 +127,7 @@ class LiveServer:
         try:
             self.server = foxglove.start_server(name=name, host=host, port=port, capabilities=caps,
                                                 server_listener=Listener(), context=self.context,
-                                                message_backlog_size=BACKLOG)
+                                                message_backlog_size=backlog)
         except Exception as exc:           # the SDK raises its own error type for a port in use
             raise ConfigError([f"--live: cannot serve on {host}:{port}: {exc}"]) from None
         self.port = self.server.port
