@@ -29,6 +29,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from mcap.writer import CompressionType, Writer  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
+from loop import cpu_timed  # noqa: E402  (bench/loop.py: the loop thread's CPU time per tick)
 from saos_companion.flightlog.writer import FlightLog, encode  # noqa: E402
 from saos_companion.runtime.commands import free_udp_port  # noqa: E402
 from saos_companion.runtime.companion import Companion  # noqa: E402
@@ -83,20 +84,6 @@ def baseline(n: int) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def _cpu_timed(c: Companion) -> list:
-    """The loop thread's own CPU time per tick (not counting the time the OS gave to other processes, which
-    the wall-clock tick duration does count on a shared machine)."""
-    cpu, raw = [], c.tick
-
-    def tick(now_ns=None):
-        t0 = time.thread_time_ns()
-        out = raw(now_ns)
-        cpu.append(time.thread_time_ns() - t0)
-        return out
-    c.tick = tick
-    return cpu
-
-
 def loop(port: int, seconds: float, with_log: bool) -> dict:
     cfg = load_companion_config("default", {"link.connection": f"udpin:127.0.0.1:{port}", "rate_hz": 500.0,
                                             "engage.mode": "request"})
@@ -109,7 +96,7 @@ def loop(port: int, seconds: float, with_log: bool) -> dict:
             c.run(0.5)
         for q in (c.stats.period_error_us, c.stats.tick_us, c.stats.log_us):
             q.clear()
-        cpu = _cpu_timed(c)
+        cpu = cpu_timed(c)
         c.run(seconds)
         c.close()
         written = 0

@@ -62,7 +62,7 @@ def stats(us: np.ndarray) -> tuple[str, str, str]:
     return f"{np.median(a):.0f} us", f"{np.percentile(a, 99):.0f} us", f"{a.max():.0f} us"
 
 
-def _cpu_timed(c: Companion) -> list:
+def cpu_timed(c: Companion) -> list:
     """The loop thread's own CPU time per tick (the wall-clock tick also counts what the OS gave others)."""
     cpu, raw = [], c.tick
 
@@ -94,7 +94,7 @@ def live_alternating(port: int, rate: float, seconds: float, client: str, phase_
             c.run(0.2)                        # flying while the client connects and subscribes
         c.run(1.0)
         bounds: list[tuple[bool, int, int]] = []   # (live view on, first tick, end): measured after the flight
-        cpu = _cpu_timed(c)
+        cpu = cpu_timed(c)
         state = {"on": True, "next": time.monotonic() + phase_s, "start": 0}
 
         def toggle(comp: Companion) -> None:  # on the loop thread, between ticks: no more work than a switch

@@ -21,7 +21,7 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from saos_companion.params import ConfigError
 
@@ -210,22 +210,24 @@ def side_outcomes(sr, g, sides) -> dict[str, Any]:
     return out
 
 
-def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
+def write_rows(rows: list[dict[str, Any]], path: Path, columns: Sequence[str] = COLUMNS) -> None:
+    """A study's rows.csv: the given columns, floats to four significant digits."""
     with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
         w.writeheader()
         for r in rows:
             w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
-def read_rows(path: Path) -> list[dict[str, Any]]:
+def read_rows(path: Path, columns: Sequence[str] = COLUMNS, study: str = "circling") -> list[dict[str, Any]]:
+    """A study's rows.csv back, with a one-line error for a missing file or one of another study."""
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
     except OSError as exc:
         raise ConfigError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
-    if not rows or set(COLUMNS) - set(rows[0]):
-        raise ConfigError([f"{path}: not a circling-study rows.csv (expected the columns {', '.join(COLUMNS)})"])
+    if not rows or set(columns) - set(rows[0]):
+        raise ConfigError([f"{path}: not a {study}-study rows.csv (expected the columns {', '.join(columns)})"])
     return rows
 
 

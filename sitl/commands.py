@@ -224,6 +224,13 @@ def chunk_progress(out: Console, what: str):
         bar.stop()
 
 
+def interrupted_runs(exc, stream) -> int:
+    """Ctrl-C during a job that streams its runs: say how much is in and where; exit code 130."""
+    done = sum(len(p) for p in exc.outcome.pieces)
+    print(f"interrupted: {done} chunk(s) were in; their runs are in {stream.path}", file=sys.stderr)
+    return 130
+
+
 def report_outcome(outcome, out: Console) -> bool:
     """Where it flew and what failed (one plain line per failing reference); True if runs are missing."""
     start = f" (of which {outcome.startup_s:.1f} s starting the cluster)" if outcome.startup_s else ""
@@ -254,10 +261,7 @@ def run_sweep_command(args: argparse.Namespace, out: Console) -> int:
         with chunk_progress(out, "sweep") as progress:
             result = run_sweep(settings, options, progress, on_piece=lambda b, lo, hi, sr: stream.add(sr))
     except Interrupted as exc:
-        stream.close()
-        done = sum(len(p) for p in exc.outcome.pieces)
-        print(f"interrupted: {done} chunk(s) were in; their runs are in {stream.path}", file=sys.stderr)
-        return 130
+        return interrupted_runs(exc, stream)
     finally:
         stream.close()
     missing = report_outcome(result.outcome, out)
@@ -622,9 +626,7 @@ def run_gain_study(args: argparse.Namespace, out: Console) -> int:
             gm = gs.run_gain_map(setting, x_gains, z_gains, options, progress,
                                  on_piece=lambda b, lo, hi, sr: stream.add(sr))
     except Interrupted as exc:
-        done = sum(len(p) for p in exc.outcome.pieces)
-        print(f"interrupted: {done} chunk(s) were in; their runs are in {stream.path}", file=sys.stderr)
-        return 130
+        return interrupted_runs(exc, stream)
     finally:
         stream.close()
     missing = report_outcome(gm.outcome, out)

@@ -18,7 +18,6 @@ candidate configuration fares against BASE: the targets of docs/robustness.md.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +25,8 @@ from typing import Any, Callable
 
 from saos_companion.params import ConfigError
 
-from .circling_study import Case, run_case
+from . import circling_study
+from .circling_study import Case, _num, run_case
 
 NOMINAL_SPEED_MPS = 10.5        # configs/wind/ojf_ramp.yaml (the paper's Eclipson tunnel speed)
 AIRFRAMES = ("eclipson_c", "seal_g1500")
@@ -126,29 +126,11 @@ def run_plan(plan: list[Setting], sweep_values: dict[str, Any], options=None, pr
 
 
 def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    circling_study.write_rows(rows, path, COLUMNS)
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as exc:
-        raise ConfigError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
-    if not rows or set(COLUMNS) - set(rows[0]):
-        raise ConfigError([f"{path}: not a robustness-study rows.csv (expected the columns {', '.join(COLUMNS)})"])
-    return rows
-
-
-def _num(v: Any) -> float:
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
+    return circling_study.read_rows(path, COLUMNS, "robustness")
 
 
 def label(r: dict[str, Any]) -> str:

@@ -100,14 +100,17 @@ def test_bad_polar_files_are_clear(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["eclipson_c", "seal_g1500"])
-def test_lift_and_drag_at_once_is_lift_and_drag_one_by_one(name):
+def test_lift_and_drag_carry_the_induced_drag_and_their_slopes_are_the_finite_differences(name):
     # the controller's step uses the combined call; its drag must carry the induced term the
     # bundled aircraft files declare, and its slopes must be the finite differences of its values
     model = aero_model(load_aircraft_config(name).aero)
     assert model.induced_drag_factor > 0
     alpha = np.linspace(-1.4, 1.4, 701)
     cl, dcl, cd, dcd = model.lift_and_drag(alpha, NUMPY)
-    for got, want in zip((cl, dcl, cd, dcd), (*model.lift(alpha, NUMPY), *model.drag(alpha, NUMPY))):
+    section_cd, _ = model.polar.cd.evaluate(alpha / model.aoa_scale - model.aoa_offset_rad, NUMPY)
+    lift = model.lift(alpha, NUMPY)            # the lift curve alone, and the drag written out from the polar
+    want_cd = model.cd_scale * section_cd + model.cd_offset + model.induced_drag_factor * lift[0] ** 2
+    for got, want in zip((cl, dcl, cd), (*lift, want_cd)):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     h = 1e-6
     up, down = model.lift_and_drag(alpha + h, NUMPY), model.lift_and_drag(alpha - h, NUMPY)

@@ -132,13 +132,8 @@ class AeroModel:
         return self.cl_scale * y + self.cl_offset, (self.cl_scale / self.aoa_scale) * dy
 
     def drag(self, alpha: Any, xp: Any = NUMPY) -> tuple[Any, Any]:
-        """(CD, dCD/dalpha) at alpha [rad]."""
-        y, dy = self.polar.cd.evaluate(self._alpha_polar(alpha), xp)
-        cd, dcd = self.cd_scale * y + self.cd_offset, (self.cd_scale / self.aoa_scale) * dy
-        if self.induced_drag_factor:
-            cl, dcl = self.lift(alpha, xp)
-            cd, dcd = cd + self.induced_drag_factor * cl * cl, dcd + 2.0 * self.induced_drag_factor * cl * dcl
-        return cd, dcd
+        """(CD, dCD/dalpha) at alpha [rad] (the induced part needs CL: one model, ``lift_and_drag``)."""
+        return self.lift_and_drag(alpha, xp)[2:]
 
     def lift_and_drag(self, alpha: Any, xp: Any = NUMPY) -> tuple[Any, Any, Any, Any]:
         """``lift`` and ``drag`` at once: (CL, dCL/dalpha, CD, dCD/dalpha)."""
