@@ -105,8 +105,10 @@ class SimFlight:
     """The SITL (``sitl`` overrides) and a companion (``companion`` overrides) on one fake clock."""
 
     def __init__(self, flavour: str = "px4", sitl: dict | None = None, companion: dict | None = None,
-                 engage: bool = True, log=None):
-        """``log``: a ``FlightLog``, or a function of the companion config that opens one."""
+                 engage: bool = True, log=None, keep: bool = True):
+        """``log``: a ``FlightLog``, or a function of the companion config that opens one. ``keep``: False
+        keeps neither the tick records nor the sent messages (a long flight that measures the process's
+        memory: kept, they grow it by ~20 kB a tick)."""
         self.clock = FakeClock()
         s_over = {"flavour": flavour, "link.companion_transport": "pty", "link.gcs_port": 0, **(sitl or {})}
         c_over = {"engage.mode": "request", **(companion or {})}
@@ -122,13 +124,16 @@ class SimFlight:
         self.plant_ns = int(round(self.vehicle.dt * 1e9))
         self.next_plant = self.next_tick = self.clock()
         self.ticks = 0
-        self.records: list = []                     # every tick's TickRecord
+        self.keep = keep
+        self.records: list = []                     # every tick's TickRecord (the last one only, keep=False)
         self.companion_alive = True                 # False: the companion stops (no more ticks)
         if engage:
             self.comp.request_engage()
 
     def _to_vehicle(self, data: bytes) -> None:
-        self.sent += self._parser.parse_buffer(data) or []
+        sent = self._parser.parse_buffer(data) or []
+        if self.keep:
+            self.sent += sent
         self.sitl.from_companion(data)
 
     @property
@@ -144,7 +149,11 @@ class SimFlight:
         else:
             self.clock.t_ns = self.next_tick
             if self.companion_alive:
-                self.records.append(self.comp.tick(self.next_tick).record)
+                record = self.comp.tick(self.next_tick).record
+                if self.keep:
+                    self.records.append(record)
+                else:
+                    self.records[:] = [record]
                 self.ticks += 1
             self.next_tick += self.comp.period_ns
 

@@ -203,20 +203,17 @@ def test_parameters_become_commands_with_every_sources_rules():
 
 # --- the server, with a real WebSocket client --------------------------------------------------------
 
-@pytest.mark.xfail(reason="known defect, open: with a stalled client the process grows by ~0.85 MB per MB "
-                          "published (13.5 of 16 MB here) even with the SDK's backlog at 32 messages; where "
-                          "it is held is not found yet (docs/live.md, 'A client that stops reading')",
-                   strict=False)
 def test_a_client_that_stops_reading_costs_bounded_memory_and_the_loop_goes_on():
     """A client subscribes to every channel and stops reading: the server drops for it (its backlog is
     bounded) instead of holding what it cannot send, the tick queue stays bounded, the publisher keeps on,
     every tick runs. The static scene (160 kB) goes out up to 50 times a second here, so that the stall
-    outgrows what the kernel's socket buffers take on loopback (4 MB here) within seconds."""
+    outgrows what the kernel's socket buffers take on loopback (4 MB here) within seconds. The flight keeps
+    no records (``keep=False``): kept, they alone would grow the process by ~20 kB a tick."""
     from saos_companion.live.server import LiveServer
 
     def rss_mb() -> float:
         return int(Path("/proc/self/statm").read_text().split()[1]) * 4096 / 1e6
-    f = SimFlight("px4")
+    f = SimFlight("px4", keep=False)
     scene = load_scene("ojf_ramp-eclipson_c")
     # the SDK's backlog is counted in messages: 32 of them here (scenes of 160 kB: ~5 MB) so that the
     # bound is reached within the first 16 MB of the stall, whatever the mix the backlog holds then
@@ -250,7 +247,7 @@ def test_a_client_that_stops_reading_costs_bounded_memory_and_the_loop_goes_on()
         grew_mb = rss_mb() - rss0
         assert live.error is None and longest <= 100
         assert late >= 16e6                         # it kept publishing through the stall (the SDK did not block)
-        assert grew_mb < late / 2e6, f"{grew_mb:.1f} MB while {late / 1e6:.0f} MB were published"
+        assert grew_mb < 2.0, f"{grew_mb:.1f} MB while {late / 1e6:.0f} MB were published"
         client.pump(2.0)
         got = client.bytes - received               # what was held for it: the kernel's buffers, the backlog
         assert got < stalled / 2, (got, stalled)    # the rest went nowhere: dropped for this client
