@@ -108,7 +108,7 @@ class SimFlight:
                  engage: bool = True, log=None, keep: bool = True):
         """``log``: a ``FlightLog``, or a function of the companion config that opens one. ``keep``: False
         keeps neither the tick records nor the sent messages (a long flight that measures the process's
-        memory: kept, they grow it by ~20 kB a tick)."""
+        memory: kept, they grow it by ~6 kB a tick)."""
         self.clock = FakeClock()
         s_over = {"flavour": flavour, "link.companion_transport": "pty", "link.gcs_port": 0, **(sitl or {})}
         c_over = {"engage.mode": "request", **(companion or {})}

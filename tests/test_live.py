@@ -208,7 +208,7 @@ def test_a_client_that_stops_reading_costs_bounded_memory_and_the_loop_goes_on()
     bounded) instead of holding what it cannot send, the tick queue stays bounded, the publisher keeps on,
     every tick runs. The static scene (160 kB) goes out up to 50 times a second here, so that the stall
     outgrows what the kernel's socket buffers take on loopback (4 MB here) within seconds. The flight keeps
-    no records (``keep=False``): kept, they alone would grow the process by ~20 kB a tick."""
+    no records (``keep=False``): kept, they alone would grow the process by ~6 kB a tick."""
     from saos_companion.live.server import LiveServer
 
     def rss_mb() -> float:
