@@ -3,7 +3,8 @@
 The SITL drops, delays and corrupts packets (loss, jitter, NaN fields) and loses the pose and the AoA
 for a while at set times; a scripted pilot puts the vehicle back into OFFBOARD whenever it falls
 back to HOLD (the failsafe a pose loss causes), as a pilot would. Sampled every 10 s: the
-companion's resident memory. At the end, from the companion's own MCAP log: every control tick is
+companion's resident memory, while it flies (the growth projected to two hours is that of the flight's
+second half) and after (the run's summary and the log's close, reported apart). At the end, from the companion's own MCAP log: every control tick is
 in the log (no lost log data), the writer reported no drops, the overruns over time (a storm = more
 than STORM_OVERRUNS in any 10 s beyond what a bare sleep loop on the same schedule, run beside it
 as the baseline, suffers from the machine alone), and no SET_ATTITUDE_TARGET carried a non-finite or
@@ -154,7 +155,8 @@ def main() -> int:
     baseline = subprocess.Popen([sys.executable, __file__, "--bare-loop", "--minutes", str(args.minutes), "--rate",
                                  str(args.rate)], stdout=subprocess.PIPE, text=True)
     pilot = ScriptedGcs(gcs_port)
-    samples: list[tuple[float, float]] = []
+    samples: list[tuple[float, float]] = []     # while it flies (until --duration)
+    closing: list[float] = []                   # after: the run's summary and the log's close
     mode_changes = 0
     t0 = time.monotonic()
     next_sample = t0 + 5.0
@@ -166,10 +168,14 @@ def main() -> int:
                 mode_changes += 1
             now = time.monotonic()
             if now >= next_sample:
-                samples.append((now - t0, rss_mb(comp.pid)))
+                r = rss_mb(comp.pid)
+                if now - t0 > seconds:          # the flight is over: it summarises and closes its log
+                    closing.append(r)
+                else:
+                    samples.append((now - t0, r))
                 next_sample += SAMPLE_S
                 done = (now - t0) / seconds
-                out.print(f"\r{100 * done:5.1f} %  rss {samples[-1][1]:.0f} MB", end="")
+                out.print(f"\r{100 * done:5.1f} %  rss {r:.0f} MB", end="")
         out.print()
     finally:
         if comp.poll() is None:
@@ -195,6 +201,9 @@ def main() -> int:
     rows = [
         ("companion RSS after 1 min / max / end", f"{rss[min(5, len(rss) - 1)]:.0f} / {max(rss):.0f} / {rss[-1]:.0f} MB",
          f"< {RSS_BOUND_MB:.0f} MB", max(rss) < RSS_BOUND_MB),
+        ("companion RSS after the flight (its summary, the log's close), max",
+         f"{max(closing):.0f} MB" if closing else "not sampled", f"< {RSS_BOUND_MB:.0f} MB",
+         not closing or max(closing) < RSS_BOUND_MB),
         ("RSS growth over the second half", f"{growth:+.2f} MB/min", "", True),
         (f"... projected to a {PROJECTION_MIN:.0f}-minute flight", f"{growth * PROJECTION_MIN:+.1f} MB",
          f"< {GROWTH_BOUND_MB:.0f} MB", growth * PROJECTION_MIN < GROWTH_BOUND_MB),

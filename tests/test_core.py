@@ -267,6 +267,45 @@ def test_summary_error_is_measured_against_the_reference_in_force_at_each_tick()
     assert np.linalg.norm(pos - final, axis=1).mean() > max(0.1, 2 * saos.mean_error_m)
 
 
+def test_summary_from_the_rings_columns_matches_one_sample_at_a_time_after_the_ring_wrapped():
+    """The summary reads the sample ring's columns (no object per tick); written out here one sample at a
+    time from the ring's own iterator, over a flight with a preset switch and a reference move, on a
+    ring too small for the flight (it wrapped: the oldest samples are gone)."""
+    from saos_companion.runtime.history import SampleRing
+    from saos_companion.runtime.operator import SetPreset
+    f = SimFlight("px4")
+    f.comp.recorder.samples = SampleRing(900)
+    _fly_engaged(f)
+    f.run(4.0)
+    f.comp.post(SetPreset("BASE", "test"))
+    f.run(3.0)
+    f.comp.post(MoveReference((0.0, 0.0, -0.1), "test", relative=True))
+    f.run(3.0)
+    settle = 1.0
+    samples = list(f.comp.samples)
+    assert len(samples) == 900 and f.ticks > 1000
+    groups: dict = {}
+    switch_t, last = -math.inf, None
+    for s in samples:
+        if s.preset != last:
+            switch_t, last = s.t_s, s.preset
+        if s.state == "ENGAGED" and s.sent and s.position is not None and s.t_s - switch_t >= settle:
+            groups.setdefault(s.preset, []).append(s)
+    got = summarise(f.comp, settle_s=settle)
+    assert [p.preset for p in got["presets"]] == list(groups) and len(groups) == 2
+    for p in got["presets"]:
+        rows = groups[p.preset]
+        pos, ref = np.array([r.position for r in rows]), np.array([r.reference for r in rows])
+        assert p.seconds == pytest.approx(len(rows) / f.comp.aircraft.controller.rate_hz, rel=1e-12)
+        assert p.position_std_m == pytest.approx(float(np.sqrt(pos.var(axis=0).sum())), rel=1e-12)
+        assert p.mean_error_m == pytest.approx(float(np.linalg.norm(pos - ref, axis=1).mean()), rel=1e-12)
+        assert p.mean_throttle == pytest.approx(float(np.mean([r.throttle for r in rows])), rel=1e-12, abs=1e-15)
+        modes = [r.mode for r in rows]
+        assert p.allocation_share == pytest.approx({m: modes.count(m) / len(rows) for m in dict.fromkeys(modes)})
+    states = [s.state for s in samples]
+    assert got["states_s"] == pytest.approx({k: states.count(k) / f.comp.aircraft.controller.rate_hz for k in dict.fromkeys(states)})
+
+
 def test_failsafes_are_counted_from_typed_transitions_not_from_text():
     f = SimFlight("px4", sitl={"faults.pose_dropout_s": [4.0, 1.0]},
                   companion={"engage.reengage": True, "safety.failsafe_action": "hold"})

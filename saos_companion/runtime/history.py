@@ -74,6 +74,22 @@ class TickSample:
     reference: tuple[float, float, float] | None = None     # the reference in force at this tick
 
 
+@dataclass
+class SampleColumns:
+    """Tick samples as columns, oldest first: ``names[code]`` is a state, preset or mode; NaN rows in
+    ``position``/``reference``/``throttle`` stand for None."""
+
+    t_s: np.ndarray
+    state: np.ndarray
+    preset: np.ndarray
+    mode: np.ndarray
+    position: np.ndarray          # (n, 3)
+    reference: np.ndarray         # (n, 3)
+    throttle: np.ndarray
+    sent: np.ndarray
+    names: list[str]
+
+
 class SampleRing:
     """The last ``capacity`` tick samples in columns; iterating gives ``TickSample`` objects again."""
 
@@ -108,6 +124,16 @@ class SampleRing:
 
     def __len__(self) -> int:
         return len(self.t)
+
+    def columns(self) -> SampleColumns:
+        """The samples kept, oldest first, as arrays (no object per tick: an hour's summary at 100 Hz
+        would build 360 000 of them)."""
+        n, cap, count = len(self.t), self.t.capacity, self.t.count
+        slots = (np.arange(n) + (count - n)) % cap
+        codes = self.codes.data[slots]
+        return SampleColumns(self.t.data[slots], codes & 1023, codes >> 10 & 1023, codes >> 20 & 1023,
+                             self.position[slots], self.reference[slots], self.throttle.data[slots],
+                             self.sent.data[slots], list(self.by_code))
 
     def __iter__(self) -> Iterator[TickSample]:
         n, cap, count = len(self.t), self.t.capacity, self.t.count

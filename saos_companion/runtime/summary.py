@@ -24,34 +24,35 @@ def _pct(values, q):
     return float(np.percentile(values, q)) if len(values) else math.nan
 
 
+def _in_order(codes: np.ndarray) -> list[int]:
+    """The distinct codes in the order they first appear."""
+    values, first = np.unique(codes, return_index=True)
+    return [int(values[i]) for i in np.argsort(first)]
+
+
 def summarise(comp: Companion, settle_s: float = 5.0) -> dict:
     """Engaged samples grouped by preset (the first ``settle_s`` after each switch left out)."""
-    samples = list(comp.samples)
+    c = comp.samples.columns()
+    names = c.names
     period = 1.0 / comp.aircraft.controller.rate_hz
-    groups: dict[str, list] = {}
-    switch_t = -math.inf
-    last_preset = None
-    for s in samples:
-        if s.preset != last_preset:
-            switch_t, last_preset = s.t_s, s.preset
-        if (s.state != "ENGAGED" or not s.sent or s.position is None or s.reference is None
-                or s.t_s - switch_t < settle_s):
-            continue
-        groups.setdefault(s.preset, []).append(s)
+    n = len(c.t_s)
+    index = np.arange(n)
+    switched = np.ones(n, dtype=bool)
+    switched[1:] = c.preset[1:] != c.preset[:-1]
+    since = c.t_s - c.t_s[np.maximum.accumulate(np.where(switched, index, 0))] if n else c.t_s
+    engaged = names.index("ENGAGED") if "ENGAGED" in names else -1
+    kept = ((c.state == engaged) & c.sent & ~np.isnan(c.position[:, 0]) & ~np.isnan(c.reference[:, 0])
+            & (since >= settle_s))
     presets = []
-    for name, rows in groups.items():
-        pos = np.array([r.position for r in rows])
-        ref = np.array([r.reference for r in rows])
-        modes: dict[str, float] = {}
-        for r in rows:
-            modes[r.mode] = modes.get(r.mode, 0) + 1
-        presets.append(PresetStats(name, len(rows) * period, float(np.sqrt(pos.var(axis=0).sum())),
+    for code in _in_order(c.preset[kept]):
+        rows = kept & (c.preset == code)
+        pos, ref, count = c.position[rows], c.reference[rows], int(rows.sum())
+        modes = c.mode[rows]
+        presets.append(PresetStats(names[code], count * period, float(np.sqrt(pos.var(axis=0).sum())),
                                    float(np.linalg.norm(pos - ref, axis=1).mean()),
-                                   float(np.mean([r.throttle for r in rows])),
-                                   {k: v / len(rows) for k, v in modes.items()}))
-    states: dict[str, float] = {}
-    for s in samples:
-        states[s.state] = states.get(s.state, 0.0) + period
+                                   float(np.mean(c.throttle[rows])),
+                                   {names[m]: int((modes == m).sum()) / count for m in _in_order(modes)}))
+    states = {names[code]: int((c.state == code).sum()) * period for code in _in_order(c.state)}
     st = comp.stats
     return {
         "presets": presets, "states_s": states,
