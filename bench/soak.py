@@ -167,15 +167,15 @@ def main() -> int:
                 pilot.select("OFFBOARD")
                 mode_changes += 1
             now = time.monotonic()
-            if now >= next_sample:
-                r = rss_mb(comp.pid)
-                if now - t0 > seconds:          # the flight is over: it summarises and closes its log
+            if now - t0 > seconds:              # the flight is over: it summarises and closes its log
+                r = rss_mb(comp.pid)            # (every 0.5 s: that takes a second or two)
+                if not math.isnan(r):           # NaN: it has exited meanwhile
                     closing.append(r)
-                else:
-                    samples.append((now - t0, r))
+            elif now >= next_sample:
+                r = rss_mb(comp.pid)
+                samples.append((now - t0, r))
                 next_sample += SAMPLE_S
-                done = (now - t0) / seconds
-                out.print(f"\r{100 * done:5.1f} %  rss {r:.0f} MB", end="")
+                out.print(f"\r{100 * (now - t0) / seconds:5.1f} %  rss {r:.0f} MB", end="")
         out.print()
     finally:
         if comp.poll() is None:
