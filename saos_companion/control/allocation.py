@@ -129,6 +129,17 @@ def solve_box_qp(H: list[list[Any]], f: list[Any], lo: list[Any], hi: list[Any],
     start changes only how many iterations it takes.
     """
     n = len(f)
+    if xp.name == "numpy" and initial_x is None:
+        shapes = {np.shape(a) for a in (*f, *lo, *hi)}
+        shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
+        if len(shape) == 1:
+            done0 = np.logical_not(needed) | np.zeros(shape, dtype=bool)
+            xs, ss, its, dn = _box_qp_stacked(
+                _stacked([h for row in H for h in row], shape).reshape((n, n) + shape), _stacked(f, shape),
+                _stacked(lo, shape), _stacked(hi, shape), feasibility_tol, max_iterations, free_all_negative,
+                None if initial_status is None else np.array(initial_status), done0, None,
+                initial_status is not None)
+            return WlsSolution(list(xs), list(ss), its, dn)
     x = [0.5 * (lo[i] + hi[i]) for i in range(n)]
     if initial_status is None:
         status: list[Any] = [xp.int_zeros(x[0]) for _ in range(n)]
@@ -208,6 +219,187 @@ def solve_box_qp(H: list[list[Any]], f: list[Any], lo: list[Any], hi: list[Any],
     return WlsSolution(x, status, iterations, done)
 
 
+def _stacked(values: Sequence[Any], shape: tuple[int, ...]) -> np.ndarray:
+    """(len(values),) + shape float array holding the values (a scalar entry repeated)."""
+    out = np.empty((len(values),) + shape)
+    for i, value in enumerate(values):
+        out[i] = value
+    return out
+
+
+def _normal_equations_stacked(G: Matrix, v: Sequence[Any], wv: Sequence[float], wu: Sequence[float],
+                              gamma: float, du_pref: Sequence[Any], shape: tuple[int, ...]
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`normal_equations` as (n, n, N) and (n, N) stacks: every entry the same sum of the same
+    products, in the same order (the lower triangle copied from the upper, as there)."""
+    m, n = len(G), len(G[0])
+    rw = _stacked([(gamma * wv[k]) ** 2 for k in range(m)], shape)[:, None]    # a weight may be per row
+    Gs = _stacked([g for row in G for g in row], shape).reshape((m, n) + shape)
+    rg = rw * Gs                                     # rw[k] * G[k][i]
+    terms = rg[:, :, None] * Gs[:, None, :]           # (rw[k] * G[k][i]) * G[k][j]
+    H = terms[0]
+    for k in range(1, m):
+        H = H + terms[k]
+    for i in range(n):
+        for j in range(i + 1, n):
+            H[j, i] = H[i, j]
+    wu2 = _stacked([wu[i] * wu[i] for i in range(n)], shape)
+    H[_DIAG[n]] = H[_DIAG[n]] + wu2
+    fv = rg * _stacked(v, shape)[:, None]             # (rw[k] * G[k][i]) * v[k]
+    acc = fv[0]
+    for k in range(1, m):
+        acc = acc + fv[k]
+    return H, acc + wu2 * _stacked(du_pref, shape)
+
+
+def _masked_solve_stacked(H: np.ndarray, r: np.ndarray, free: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """:func:`_masked_solve` on (n, N) stacks (the same operations, elementwise), into ``out``."""
+    n = len(r)
+    diag = np.where(free, H[_DIAG[n]], 1.0)
+    rf = np.where(free, r, 0.0)
+    if n == 2:
+        a, d = diag
+        b = np.where(free[0] & free[1], H[0, 1], 0.0)
+        r0, r1 = rf
+        det = a * d - b * b
+        np.divide(d * r0 - b * r1, det, out=out[0])
+        np.divide(a * r1 - b * r0, det, out=out[1])
+        return out
+    a, e, i_ = diag
+    b = np.where(free[0] & free[1], H[0, 1], 0.0)
+    c = np.where(free[0] & free[2], H[0, 2], 0.0)
+    f = np.where(free[1] & free[2], H[1, 2], 0.0)
+    r0, r1, r2 = rf
+    A00 = e * i_ - f * f
+    A01 = c * f - b * i_
+    A02 = b * f - c * e
+    A11 = a * i_ - c * c
+    A12 = b * c - a * f
+    A22 = a * e - b * b
+    det = a * A00 + b * A01 + c * A02
+    np.divide(A00 * r0 + A01 * r1 + A02 * r2, det, out=out[0])
+    np.divide(A01 * r0 + A11 * r1 + A12 * r2, det, out=out[1])
+    np.divide(A02 * r0 + A12 * r1 + A22 * r2, det, out=out[2])
+    return out
+
+
+_DIAG = {2: (np.arange(2), np.arange(2)), 3: (np.arange(3), np.arange(3))}
+
+
+def _rows_dot(H: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """sum_row(H[i], x) for every i at once (the same sums, in the same order)."""
+    acc = H[:, 0] * x[0]
+    for j in range(1, len(x)):
+        acc = acc + H[:, j] * x[j]
+    return acc
+
+
+def _rows_abs_dot(H: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """abs_row(H[i], x) for every i at once."""
+    acc = np.abs(H[:, 0] * x[0])
+    for j in range(1, len(x)):
+        acc = acc + np.abs(H[:, j] * x[j])
+    return acc
+
+
+def _first_min_stacked(values: np.ndarray) -> np.ndarray:
+    """:func:`_first_min` on an (n, N) stack: the same comparisons, as an (n, N) bool stack."""
+    n = len(values)
+    flags = np.empty(values.shape, dtype=bool)
+    for i in range(n):
+        is_min = None
+        for j in range(n):
+            if j != i:
+                c = values[i] < values[j] if j < i else values[i] <= values[j]
+                is_min = c if is_min is None else is_min & c
+        flags[i] = is_min
+    return flags
+
+
+def _any_row(flags: np.ndarray) -> np.ndarray:
+    """Whether any of the n rows is set, per column (cheaper than np.any(axis=0) at these sizes)."""
+    acc = flags[0]
+    for i in range(1, len(flags)):
+        acc = acc | flags[i]
+    return acc
+
+
+def _box_qp_stacked(H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, feasibility_tol: float,
+                    max_iterations: int, free_all_negative: bool, status: np.ndarray | None, done: np.ndarray,
+                    initial_x: np.ndarray | None, initial_status_given: bool
+                    ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
+    """:func:`solve_box_qp` on numpy stacks — H (n, n, N), f, lo, hi (n, N) — one array operation
+    per step for all n controls instead of one per control; every element sees the same floating-
+    point operations in the same order, so the answer is the same to the bit."""
+    n = len(f)
+    if status is None:
+        status = np.zeros(f.shape, dtype=int)
+    if initial_x is not None:
+        x = initial_x
+    else:
+        x = 0.5 * (lo + hi)
+        if initial_status_given:
+            x = np.where(status < 0, lo, np.where(status > 0, hi, x))
+    lo_tol, hi_tol = lo - feasibility_tol, hi + feasibility_tol
+    inf = float("inf")
+    iterations = 0
+    p = np.empty(f.shape)
+    for iterations in range(1, max_iterations + 1):
+        if iterations > 1 or initial_x is None:
+            pending = np.flatnonzero(np.logical_not(done))
+            if 0 < len(pending) <= COMPACT_FRACTION * len(done):
+                # Few rows still iterating: continue on those alone, then put them back.
+                sx, ss, sub_iterations, sdone = _box_qp_stacked(
+                    H[..., pending], f[:, pending], lo[:, pending], hi[:, pending], feasibility_tol,
+                    max_iterations - iterations + 1, free_all_negative, status[:, pending],
+                    np.zeros(len(pending), dtype=bool), x[:, pending], True)
+                x = x.copy()
+                x[:, pending] = sx
+                status = status.copy()
+                status[:, pending] = ss
+                done = done.copy()
+                done[pending] = sdone
+                iterations += sub_iterations - 1
+                break
+        g = _rows_dot(H, x) - f
+        free = status == 0
+        _masked_solve_stacked(H, -g, free, p)
+        xt = x + p
+        below = free & (xt < lo_tol)
+        above = free & (xt > hi_tol)
+        infeasible = _any_row(below | above)
+
+        # Infeasible step: go as far as the first bound, fix that control there.
+        frac = np.where(below, (lo - x) / np.where(below, p, 1.0),
+                        np.where(above, (hi - x) / np.where(above, p, 1.0), inf))
+        frac = np.minimum(np.maximum(frac, 0.0), 1.0)
+        blocking = _first_min_stacked(frac)
+        step = frac[0]
+        for i in range(1, n):
+            step = np.minimum(step, frac[i])
+        x_block = np.where(blocking, np.where(below, lo, hi), x + step * p)
+        s_block = np.where(blocking, np.where(below, -1, 1), status)
+
+        # Feasible step: accept it; free the fixed control whose multiplier is most negative.
+        g_new = g + _rows_dot(H, p)
+        lam = np.where(status < 0, g_new, np.where(status > 0, -g_new, inf))
+        tol = MULTIPLIER_RTOL * (1.0 + np.abs(f) + _rows_abs_dot(H, xt))
+        negative = lam < -tol
+        optimal = np.logical_not(_any_row(negative))
+        release = negative if free_all_negative else _first_min_stacked(lam) & negative
+        s_free = np.where(release, 0, status)
+
+        active = np.logical_not(done)
+        take_block = active & infeasible
+        take_step = active & np.logical_not(infeasible)
+        x = np.where(take_block, x_block, np.where(take_step, xt, x))
+        status = np.where(take_block, s_block, np.where(take_step, s_free, status))
+        done = done | (take_step & optimal)
+        if done.all():
+            break
+    return x, status, iterations, done
+
+
 def sum_row(row: Sequence[Any], x: Sequence[Any]) -> Any:
     acc = row[0] * x[0]
     for j in range(1, len(x)):
@@ -228,6 +420,22 @@ def solve_wls(G: Matrix, v: Sequence[Any], wv: Sequence[float], wu: Sequence[flo
               needed: Any = True) -> WlsSolution:
     """The allocation problem of the module docstring; ``anchor`` selects the original's solver
     (always cold-started, as the original was)."""
+    n = len(G[0])
+    shapes = {np.shape(a) for a in (*lo, *hi)}
+    shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
+    if xp.name == "numpy" and len(shape) == 1:
+        # the batch: the same arithmetic on (n, N) stacks, one array operation for all controls
+        shape = np.broadcast_shapes(shape, *(np.shape(a) for a in (*v, *du_pref)))
+        Hs, fs = _normal_equations_stacked(G, v, wv, wu, gamma, du_pref, shape)
+        done0 = np.logical_not(needed) | np.zeros(shape, dtype=bool)
+        if anchor:
+            tol, iters, free_all, status = ANCHOR_FEASIBILITY_TOL, ANCHOR_MAX_ITERATIONS, True, None
+        else:
+            tol, iters, free_all, status = 0.0, EXACT_MAX_ITERATIONS, False, initial_status
+        xs, ss, its, dn = _box_qp_stacked(Hs, fs, _stacked(lo, shape), _stacked(hi, shape), tol, iters, free_all,
+                                          None if status is None else np.array(status), done0, None,
+                                          status is not None)
+        return WlsSolution(list(xs), list(ss), its, dn)
     H, f = normal_equations(G, v, wv, wu, gamma, du_pref)
     if anchor:
         return solve_box_qp(H, f, list(lo), list(hi), xp, feasibility_tol=ANCHOR_FEASIBILITY_TOL,
