@@ -73,3 +73,43 @@ class LowPassBank:
         old1, old2 = snapshot
         self.z1 = [xp.where(keep_old, o, n) for o, n in zip(old1, self.z1)]
         self.z2 = [xp.where(keep_old, o, n) for o, n in zip(old2, self.z2)]
+
+
+class StackedLowPassBank(LowPassBank):
+    """:class:`LowPassBank` for a batch, its channels one (channels, N) stack: one array operation
+    per filter step for all channels, the same arithmetic per element (so the same numbers)."""
+
+    @staticmethod
+    def _stack(values: list[Any]) -> np.ndarray:
+        out = np.empty((len(values),) + np.shape(values[0]))
+        for i, v in enumerate(values):
+            out[i] = v
+        return out
+
+    def reset(self, values: list[Any]) -> None:
+        c = self.c
+        v = self._stack(values)
+        self.z1 = (1.0 - c.b0) * v
+        self.z2 = (c.b2 - c.a2) * v
+
+    def reset_where(self, mask: Any, values: list[Any]) -> None:
+        c = self.c
+        v = self._stack(values)
+        self.z1 = np.where(mask, (1.0 - c.b0) * v, self.z1)
+        self.z2 = np.where(mask, (c.b2 - c.a2) * v, self.z2)
+
+    def update(self, values: list[Any]) -> list[Any]:
+        c = self.c
+        x = self._stack(values)
+        y = c.b0 * x + self.z1
+        self.z1 = c.b1 * x - c.a1 * y + self.z2    # new arrays each step: a snapshot stays valid
+        self.z2 = c.b2 * x - c.a2 * y
+        return list(y)
+
+    def snapshot(self) -> tuple[Any, Any]:
+        return self.z1, self.z2
+
+    def restore_where(self, keep_old: Any, snapshot: tuple[Any, Any], xp: Any) -> None:
+        old1, old2 = snapshot
+        self.z1 = np.where(keep_old, old1, self.z1)
+        self.z2 = np.where(keep_old, old2, self.z2)

@@ -29,7 +29,7 @@ from .aero import aero_model
 from .allocation import solve_wls
 from .backend import NUMPY, SCALAR
 from .effectiveness import effectiveness, reduced_rows, rotate_rows_to_heading
-from .filters import LowPassBank, butterworth_lowpass
+from .filters import LowPassBank, StackedLowPassBank, butterworth_lowpass
 from .frames import quat_from_zxy, zxy_from_quat
 from .presets import FeatureFlags, preset_flags
 
@@ -213,7 +213,7 @@ class SaosController:
             self.motor = self.motor + np.zeros(self.n)
         values = self._filter_inputs(inp, phi, theta, aoa_fallback=theta)
         values = [xp.as_value(v) + (np.zeros(self.n) if self.batch else 0.0) for v in values]
-        self.bank = LowPassBank(self.filter_coeffs, values)
+        self.bank = (StackedLowPassBank if self.batch else LowPassBank)(self.filter_coeffs, values)
         self.last_filtered = list(values)
         finite = xp.isfinite(values[0])
         for value in values[1:]:
