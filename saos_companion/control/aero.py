@@ -75,9 +75,22 @@ class PiecewiseCubic:
         breaks (a polar's CL and CD: one table search per step instead of two)."""
         breaks = self.lists[0] if xp.name == "scalar" else self.breaks
         lo, hi = breaks[0], breaks[-1]
-        xc = xp.clip(x, lo, hi)
+        return (*self.index(x, xp), (x >= lo) & (x <= hi))
+
+    def index(self, x: Any, xp: Any = NUMPY) -> tuple[Any, Any]:
+        """(interval index, offset in it) of ``locate`` — all that the value alone needs."""
+        breaks = self.lists[0] if xp.name == "scalar" else self.breaks
+        xc = xp.clip(x, breaks[0], breaks[-1])
         i = xp.lookup(breaks, xc)
-        return i, xc - xp.take(breaks, i), (x >= lo) & (x <= hi)
+        return i, xc - xp.take(breaks, i)
+
+    def value_at(self, where: tuple[Any, ...], xp: Any = NUMPY) -> Any:
+        """y alone (``evaluate_at``'s first value) at a place found by ``index`` or ``locate``."""
+        _, c3, c2, c1, c0 = self.lists if xp.name == "scalar" else (
+            self.breaks, self.c3, self.c2, self.c1, self.c0)
+        i, d = where[0], where[1]
+        a3, a2, a1 = xp.take(c3, i), xp.take(c2, i), xp.take(c1, i)
+        return ((a3 * d + a2) * d + a1) * d + xp.take(c0, i)
 
     def evaluate_at(self, where: tuple[Any, Any, Any], xp: Any = NUMPY) -> tuple[Any, Any]:
         """(y, dy/dx) at a place found by ``locate`` (of this curve or one on the same breaks)."""
@@ -101,6 +114,11 @@ class PolarModel:
     @functools.cached_property
     def same_breaks(self) -> bool:
         return np.array_equal(self.cl.breaks, self.cd.breaks)
+
+    def values(self, x: Any, xp: Any = NUMPY) -> tuple[Any, Any]:
+        """(CL, CD) at x: ``evaluate`` without the slopes."""
+        where = self.cl.index(x, xp)
+        return self.cl.value_at(where, xp), self.cd.value_at(where if self.same_breaks else self.cd.index(x, xp), xp)
 
     def evaluate(self, x: Any, xp: Any = NUMPY) -> tuple[Any, Any, Any, Any]:
         """(CL, dCL/dalpha, CD, dCD/dalpha) at x, with one table search where both share their breaks."""

@@ -38,9 +38,11 @@ class PlantAero:
     cl_max: float
 
     def coefficients(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(CL, CD) at alpha [rad]."""
-        cl, cd, _ = self.coefficients_and_lift_slope(alpha)
-        return cl, cd
+        """(CL, CD) at alpha [rad] (``coefficients_and_lift_slope`` without the slope: the plant's every step)."""
+        alpha_eff = self.alpha_zero_lift_rad + self.slope_ratio * (alpha - self.alpha_zero_lift_rad)
+        cl_2d, cd_2d = self.polar.values(alpha_eff)
+        cl = self.cl_factor * cl_2d
+        return cl, cd_2d + self.induced_factor * cl * cl + self.parasite_cd
 
     def coefficients_and_lift_slope(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(CL, CD, dCL/dalpha [1/rad]) at alpha [rad]."""
