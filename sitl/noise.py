@@ -59,12 +59,16 @@ class SharedNoise:
 
     def normal(self, channels: int | None = None) -> np.ndarray:
         """Standard normal draws, (n,) or (channels, n)."""
+        return self.tile(self.normal_streams(channels))
+
+    def normal_streams(self, channels: int | None = None) -> np.ndarray:
+        """``normal``'s draws once per stream, (streams,) or (channels, streams): row i's is stream i % streams."""
         c = 1 if channels is None else channels
         if self._pos + c > self._buf.shape[0]:
             self._refill(c)
         out = self._buf[self._pos:self._pos + c]
         self._pos += c
-        return self.tile(out[0] if channels is None else out)
+        return out[0] if channels is None else out
 
     def _events(self) -> list[np.random.Generator]:
         if self._event_gens is None:

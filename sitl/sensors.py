@@ -2,7 +2,7 @@
 
 Each group has its own latency (a delay line at the plant rate) and seeded white noise. The IMU's
 specific force is turned into a NED acceleration the way the companion runtime does it
-(``frames.ned_acceleration_from_imu`` with the *measured* attitude), so the sweep's controller is
+(``frames.ned_acceleration_from_imu``'s formula, ``ned_acceleration_components``, with the *measured* attitude), so the sweep's controller is
 fed exactly as on the aircraft. The vane reports nothing below its minimum airspeed.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from saos_companion.control.frames import ned_acceleration_from_imu, quat_from_zxy
+from saos_companion.control.frames import ned_acceleration_components, quat_from_zxy
 from saos_companion.control.indi import ControllerInput
 
 from .noise import SharedNoise
@@ -62,8 +62,13 @@ class Sensors:
     def _noisy(self, values: np.ndarray, sigma: float) -> np.ndarray:
         if sigma <= 0.0:
             return values
-        draw = self.noise.normal(values.shape[0] if values.ndim == 2 else None)
-        return values + sigma * draw
+        noise = self.noise
+        draw = sigma * noise.normal_streams(values.shape[0] if values.ndim == 2 else None)
+        if noise.reps == 1:
+            return values + draw
+        # rows sharing a stream get its draw by broadcasting, not by a tiled copy (the same sums)
+        shared = values.reshape(values.shape[:-1] + (noise.reps, noise.streams)) + draw[..., None, :]
+        return shared.reshape(values.shape)
 
     def read(self) -> ControllerInput:
         p = self.p
@@ -74,10 +79,10 @@ class Sensors:
         att = self._noisy(imu[:3], p.attitude_noise_rad)
         q = quat_from_zxy(att[0], att[1], att[2])
         force = self._noisy(imu[3:], p.imu_accel_noise_mps2)
-        accel = ned_acceleration_from_imu(np.stack(q, axis=-1), force.T, self.g)
+        accel = ned_acceleration_components(q, force, self.g)
         air = self.air.read()
         airspeed = self._noisy(air[0], p.airspeed_noise_mps)
         aoa = self._noisy(air[1], p.aoa_noise_rad)
         vane_valid = air[0] >= p.aoa_min_airspeed_mps
-        return ControllerInput(tuple(pos), tuple(vel), tuple(accel.T), q, airspeed,
+        return ControllerInput(tuple(pos), tuple(vel), accel, q, airspeed,
                                np.where(vane_valid, aoa, np.nan), vane_valid)

@@ -13,7 +13,7 @@ Every function takes ``xp`` (see ``backend``) so it runs on floats or on arrays.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -56,14 +56,17 @@ def zyx_from_quat(w: Any, x: Any, y: Any, z: Any, xp: Any = NUMPY) -> tuple[Any,
     return roll, pitch, yaw
 
 
+def _rotation_entries(w: Any, x: Any, y: Any, z: Any) -> tuple[tuple[Any, Any, Any], ...]:
+    """The rows of R(q), body -> NED, entry by entry."""
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
 def rotation_from_quat(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) body -> NED from quaternions (..., 4)."""
     w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return np.stack([np.stack(row, -1) for row in _rotation_entries(w, x, y, z)], -2)
 
 
 def _rx(a: np.ndarray) -> np.ndarray:
@@ -106,3 +109,14 @@ def ned_acceleration_from_imu(q: np.ndarray, specific_force_body: np.ndarray,
     a = np.stack([r[..., i, 0] * fx + r[..., i, 1] * fy + r[..., i, 2] * fz for i in range(3)], axis=-1)
     a[..., 2] += gravity_mps2
     return a
+
+
+def ned_acceleration_components(q: Sequence[Any], specific_force_body: Sequence[Any],
+                                gravity_mps2: float) -> tuple[Any, Any, Any]:
+    """``ned_acceleration_from_imu`` on separate components — q as (w, x, y, z) and the force as
+    (fx, fy, fz), each an (N,) array of a batch — with the same entries and sums (the same numbers),
+    without building the (N, 3, 3) matrices."""
+    r = _rotation_entries(*q)
+    fx, fy, fz = specific_force_body
+    a = [r[i][0] * fx + r[i][1] * fy + r[i][2] * fz for i in range(3)]
+    return a[0], a[1], a[2] + gravity_mps2
