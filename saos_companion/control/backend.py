@@ -100,15 +100,22 @@ class NumpyBackend:
     where = staticmethod(np.where)
     minimum = staticmethod(np.minimum)
     maximum = staticmethod(np.maximum)
-    any = staticmethod(np.any)
-    all = staticmethod(np.all)
+
+    @staticmethod
+    def any(x: Any) -> Any:
+        return x.any() if type(x) is np.ndarray else np.any(x)     # the method: half np.any's cost per call
+
+    @staticmethod
+    def all(x: Any) -> Any:
+        return x.all() if type(x) is np.ndarray else np.all(x)
+
     logical_not = staticmethod(np.logical_not)
     isfinite = staticmethod(np.isfinite)
     abs = staticmethod(np.abs)
 
     @staticmethod
     def asin(x: np.ndarray) -> np.ndarray:
-        return np.arcsin(np.clip(x, -1.0, 1.0))
+        return np.arcsin(np.minimum(np.maximum(x, -1.0), 1.0))     # np.clip's values, at a third of its cost
 
     @staticmethod
     def clip(x: np.ndarray, lo: Any, hi: Any) -> np.ndarray:
