@@ -124,23 +124,34 @@ class BatchFlight:
         s = self.plant.state
         report_every = max(steps // 200, 1)
         clock = time.perf_counter_ns
+        both = getattr(self.wind, "inside_and_components", None)
         for k in range(steps):
             t = k * self.dt
             t0 = clock() if timings is not None else 0
+            wind = None
             if t >= next_ctrl - 1e-9:
                 self.t = t
                 self._control()
                 next_ctrl += self.ctrl_dt
-                inside = self.wind.inside(s.x, s.y, s.z)
+                # the step's wind at the same state, with the geometry it shares with ``inside``
+                # (observers do not move the aircraft)
+                wind_ns = 0
+                if both is not None:
+                    tw = clock() if timings is not None else 0
+                    inside, wind = both(t, s.x, s.y, s.z)
+                    wind_ns = clock() - tw if timings is not None else 0   # the plant step's share
+                else:
+                    inside = self.wind.inside(s.x, s.y, s.z)
                 self.freeze(~inside, "left")
                 tick = Tick(t, s, self.throttle, self.reduced, self.plant.outputs.aoa_rad, self.active)
                 for obs in observers:
                     obs(tick)
                 if timings is not None:
                     t1 = clock()
-                    timings["control"].append(t1 - t0)
-                    t0 = t1
-            wind = self.wind.components(t, s.x, s.y, s.z)
+                    timings["control"].append(t1 - t0 - wind_ns)
+                    t0 = t1 - wind_ns
+            if wind is None:
+                wind = self.wind.components(t, s.x, s.y, s.z)
             out = self.plant.step(self.dt, wind, *self.cmd, active=self.active, heading_error=self.heading.value)
             self.stalled_for = np.where(out.aoa_rad > stall_limit, self.stalled_for + self.dt, 0.0)
             self.freeze(self.stalled_for > self.stall_time_s, "stall")

@@ -123,8 +123,12 @@ class OjfRampWind:
 
     def tunnel_components(self, s, lateral, h):
         """(u downstream, w up) in tunnel axes, and the jet envelope factor."""
+        return self._tunnel_components(s, lateral, h, self.surface_height(s), self._wake(s, h),
+                                       self._envelope(s, lateral, h)[0])
+
+    def _tunnel_components(self, s, lateral, h, surface, wake, envelope):
         p = self.p
-        zeta = np.maximum(h - self.surface_height(s), 0.0)
+        zeta = np.maximum(h - surface, 0.0)
         eps2 = p.corner_regularisation_m ** 2
         z2 = zeta * zeta + eps2
         d_foot, d_top = s - self.s_foot, s - self.s_top
@@ -136,20 +140,31 @@ class OjfRampWind:
         if p.boundary_layer_m > 0.0:
             bl = np.minimum(zeta / p.boundary_layer_m, 1.0) ** (1.0 / 7.0)
             u, w = u * bl, w * bl
-        wake = self._wake(s, h)
         u = np.where(wake, p.wake_speed_factor * u, u)
         w = np.where(wake, 0.0, w)
-        envelope, _ = self._envelope(s, lateral, h)
         return u * envelope, w * envelope, envelope
+
+    def _ned(self, u, w):
+        # downstream is -heading in NED; up is -z
+        return -u * self.cos_axis, -u * self.sin_axis, -w
 
     def components(self, t, x, y, z):
         s, lateral, h = self.tunnel_coordinates(x, y, z)
         u, w, _ = self.tunnel_components(s, lateral, h)
-        # downstream is -heading in NED; up is -z
-        return -u * self.cos_axis, -u * self.sin_axis, -w
+        return self._ned(u, w)
 
     def inside(self, x, y, z):
+        return self.inside_and_components(0.0, x, y, z, want_components=False)[0]
+
+    def inside_and_components(self, t, x, y, z, want_components: bool = True):
+        """``inside`` and ``components`` at the same points, the geometry they share computed once
+        (the batch asks for both at every controller tick)."""
         s, lateral, h = self.tunnel_coordinates(x, y, z)
         envelope, _ = self._envelope(s, lateral, h)
-        above = h > self.surface_height(s)
-        return (envelope >= 0.5) & above & ~self._wake(s, h)
+        surface = self.surface_height(s)
+        wake = self._wake(s, h)
+        inside = (envelope >= 0.5) & (h > surface) & ~wake
+        if not want_components:
+            return inside, None
+        u, w, _ = self._tunnel_components(s, lateral, h, surface, wake, envelope)
+        return inside, self._ned(u, w)

@@ -96,7 +96,17 @@ class TurbulentWind:
         return tuple(along * e1[i] + lateral * e2[i] + vertical * e3[i] for i in range(3))
 
     def components(self, t, x, y, z):
-        un, ue, ud = self.base.components(t, x, y, z)
+        return self._disturb(t, *self.base.components(t, x, y, z))
+
+    def inside_and_components(self, t, x, y, z):
+        """``inside`` and ``components`` at once where the base field shares their work."""
+        both = getattr(self.base, "inside_and_components", None)
+        if both is None:
+            return self.base.inside(x, y, z), self.components(t, x, y, z)
+        inside, base = both(t, x, y, z)
+        return inside, self._disturb(t, *base)
+
+    def _disturb(self, t, un, ue, ud):
         p = self.p
         dt = 0.0 if self.t_last is None else max(t - self.t_last, 0.0)
         self.t_last = t
