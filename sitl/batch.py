@@ -91,6 +91,7 @@ class BatchFlight:
         self.active = np.ones(n, dtype=bool)
         self.stalled_for = np.zeros(n)
         self.reason = np.array([""] * n, dtype=object)
+        self._frozen_by: dict[str, np.ndarray] = {}      # reason -> rows frozen for it (== reason == r)
         s = self.plant.state
         out = self.plant.accelerations(s, wind0)
         self.sensors.record(s, out)
@@ -114,6 +115,13 @@ class BatchFlight:
         new = mask & self.active
         self.reason[new] = reason
         self.active &= ~new
+        rows = self._frozen_by.get(reason)
+        self._frozen_by[reason] = new if rows is None else rows | new
+
+    def frozen(self, reason: str) -> np.ndarray:
+        """The rows frozen for ``reason`` (``self.reason == reason`` without comparing strings per row)."""
+        rows = self._frozen_by.get(reason)
+        return np.zeros(self.n, dtype=bool) if rows is None else rows
 
     def run(self, duration_s: float, observers: Sequence[Callable[[Tick], None]] = (),
             progress: Callable[[float], None] | None = None, timings: dict[str, list[int]] | None = None) -> None:

@@ -366,7 +366,7 @@ def run_setting(setting: Setting, refs: np.ndarray, starts: np.ndarray,
         s = tick.state
         metrics.add(tick.t, s.x, s.y, s.z, tick.throttle, s.roll, tick.reduced)
         for reason in ("stall", "left"):
-            metrics.diverge(tick.t, flight.reason == reason, reason)
+            metrics.diverge(tick.t, flight.frozen(reason), reason)
         flight.freeze(~metrics.active, "std")
         for key, row in logged.items():
             run_logs[key].append((tick.t, s.x[row], s.y[row], s.z[row], s.vx[row], s.vy[row], s.vz[row], s.roll[row],

@@ -330,7 +330,9 @@ class SaosController:
         w = p.wls
         full = solve_wls(G, v, w.wv, w.wu, w.gamma, pref, lo, hi, xp, anchor=res.anchor_active_set,
                          initial_status=self.status_full)
-        self.status_full = [xp.where(ok, s, 0) for s in full.status]
+        # (every row valid, the usual batch step: the selections would return their first operand)
+        every_ok = self.batch and bool(all_ok)
+        self.status_full = list(full.status) if every_ok else [xp.where(ok, s, 0) for s in full.status]
         pinned = full.status[2] == -1
 
         # 5. switching: reduced 2-axis problem with thrust held at zero
@@ -376,9 +378,13 @@ class SaosController:
             # no row reduced: every row's warm start is cleared, as it is for the rows that are not
             # reduced when others are, so a row's steps do not depend on the other rows of a batch
             self.status_reduced = [xp.where(reduced, s, 0) for s in self.status_reduced]
-        self.reduced_time_s = xp.where(ok, xp.where(reduced, self.reduced_time_s + self.dt, 0.0),
-                                       self.reduced_time_s)
-        self.reduced_prev = xp.where(ok, reduced, self.reduced_prev)
+        if every_ok:
+            self.reduced_time_s = xp.where(reduced, self.reduced_time_s + self.dt, 0.0)
+            self.reduced_prev = reduced
+        else:
+            self.reduced_time_s = xp.where(ok, xp.where(reduced, self.reduced_time_s + self.dt, 0.0),
+                                           self.reduced_time_s)
+            self.reduced_prev = xp.where(ok, reduced, self.reduced_prev)
 
         # 6. commands
         roll = xp.clip(phi_f + du[0], -p.max_bank_rad, p.max_bank_rad)
