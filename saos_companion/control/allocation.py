@@ -227,13 +227,25 @@ def _stacked(values: Sequence[Any], shape: tuple[int, ...]) -> np.ndarray:
     return out
 
 
+def _common_shape(values: Sequence[Any]) -> tuple[int, ...]:
+    shapes = {np.shape(a) for a in values}
+    return shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
+
+
+def _weights(values: Sequence[Any], shape: tuple[int, ...]) -> np.ndarray:
+    """Per-equation weights as a (k, 1) column, or as a (k, N) stack where one is per row."""
+    if all(isinstance(w, float) for w in values):
+        return np.array(values)[:, None]
+    return _stacked(values, shape)
+
+
 def _normal_equations_stacked(G: Matrix, v: Sequence[Any], wv: Sequence[float], wu: Sequence[float],
                               gamma: float, du_pref: Sequence[Any], shape: tuple[int, ...]
                               ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`normal_equations` as (n, n, N) and (n, N) stacks: every entry the same sum of the same
     products, in the same order (the lower triangle copied from the upper, as there)."""
     m, n = len(G), len(G[0])
-    rw = _stacked([(gamma * wv[k]) ** 2 for k in range(m)], shape)[:, None]    # a weight may be per row
+    rw = _weights([(gamma * wv[k]) ** 2 for k in range(m)], shape)[:, None]    # a weight may be per row
     Gs = _stacked([g for row in G for g in row], shape).reshape((m, n) + shape)
     rg = rw * Gs                                     # rw[k] * G[k][i]
     terms = rg[:, :, None] * Gs[:, None, :]           # (rw[k] * G[k][i]) * G[k][j]
@@ -243,8 +255,9 @@ def _normal_equations_stacked(G: Matrix, v: Sequence[Any], wv: Sequence[float], 
     for i in range(n):
         for j in range(i + 1, n):
             H[j, i] = H[i, j]
-    wu2 = _stacked([wu[i] * wu[i] for i in range(n)], shape)
-    H[_DIAG[n]] = H[_DIAG[n]] + wu2
+    wu2 = _weights([wu[i] * wu[i] for i in range(n)], shape)
+    for i in range(n):
+        H[i, i] += wu2[i]
     fv = rg * _stacked(v, shape)[:, None]             # (rw[k] * G[k][i]) * v[k]
     acc = fv[0]
     for k in range(1, m):
@@ -252,10 +265,11 @@ def _normal_equations_stacked(G: Matrix, v: Sequence[Any], wv: Sequence[float], 
     return H, acc + wu2 * _stacked(du_pref, shape)
 
 
-def _masked_solve_stacked(H: np.ndarray, r: np.ndarray, free: np.ndarray, out: np.ndarray) -> np.ndarray:
+def _masked_solve_stacked(H: np.ndarray, H_diag: np.ndarray, r: np.ndarray, free: np.ndarray,
+                          out: np.ndarray) -> np.ndarray:
     """:func:`_masked_solve` on (n, N) stacks (the same operations, elementwise), into ``out``."""
     n = len(r)
-    diag = np.where(free, H[_DIAG[n]], 1.0)
+    diag = np.where(free, H_diag, 1.0)
     rf = np.where(free, r, 0.0)
     if n == 2:
         a, d = diag
@@ -344,6 +358,7 @@ def _box_qp_stacked(H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray
     inf = float("inf")
     iterations = 0
     p = np.empty(f.shape)
+    H_diag = None
     for iterations in range(1, max_iterations + 1):
         if iterations > 1 or initial_x is None:
             pending = np.flatnonzero(np.logical_not(done))
@@ -363,7 +378,9 @@ def _box_qp_stacked(H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 break
         g = _rows_dot(H, x) - f
         free = status == 0
-        _masked_solve_stacked(H, -g, free, p)
+        if H_diag is None:
+            H_diag = H[_DIAG[n]]
+        _masked_solve_stacked(H, H_diag, -g, free, p)
         xt = x + p
         below = free & (xt < lo_tol)
         above = free & (xt > hi_tol)
@@ -421,11 +438,9 @@ def solve_wls(G: Matrix, v: Sequence[Any], wv: Sequence[float], wu: Sequence[flo
     """The allocation problem of the module docstring; ``anchor`` selects the original's solver
     (always cold-started, as the original was)."""
     n = len(G[0])
-    shapes = {np.shape(a) for a in (*lo, *hi)}
-    shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
-    if xp.name == "numpy" and len(shape) == 1:
+    shape = _common_shape((*lo, *hi, *v, *du_pref)) if xp.name == "numpy" else ()
+    if len(shape) == 1:
         # the batch: the same arithmetic on (n, N) stacks, one array operation for all controls
-        shape = np.broadcast_shapes(shape, *(np.shape(a) for a in (*v, *du_pref)))
         Hs, fs = _normal_equations_stacked(G, v, wv, wu, gamma, du_pref, shape)
         done0 = np.logical_not(needed) | np.zeros(shape, dtype=bool)
         if anchor:
