@@ -91,6 +91,7 @@ class BatchFlight:
         self.active = np.ones(n, dtype=bool)
         self.stalled_for = np.zeros(n)
         self.reason = np.array([""] * n, dtype=object)
+        self._frozen_by: dict[str, np.ndarray] = {}      # reason -> rows frozen for it (== reason == r)
         s = self.plant.state
         out = self.plant.accelerations(s, wind0)
         self.sensors.record(s, out)
@@ -114,6 +115,13 @@ class BatchFlight:
         new = mask & self.active
         self.reason[new] = reason
         self.active &= ~new
+        rows = self._frozen_by.get(reason)
+        self._frozen_by[reason] = new if rows is None else rows | new
+
+    def frozen(self, reason: str) -> np.ndarray:
+        """The rows frozen for ``reason`` (``self.reason == reason`` without comparing strings per row)."""
+        rows = self._frozen_by.get(reason)
+        return np.zeros(self.n, dtype=bool) if rows is None else rows
 
     def run(self, duration_s: float, observers: Sequence[Callable[[Tick], None]] = (),
             progress: Callable[[float], None] | None = None, timings: dict[str, list[int]] | None = None) -> None:
@@ -124,23 +132,34 @@ class BatchFlight:
         s = self.plant.state
         report_every = max(steps // 200, 1)
         clock = time.perf_counter_ns
+        both = getattr(self.wind, "inside_and_components", None)
         for k in range(steps):
             t = k * self.dt
             t0 = clock() if timings is not None else 0
+            wind = None
             if t >= next_ctrl - 1e-9:
                 self.t = t
                 self._control()
                 next_ctrl += self.ctrl_dt
-                inside = self.wind.inside(s.x, s.y, s.z)
+                # the step's wind at the same state, with the geometry it shares with ``inside``
+                # (observers do not move the aircraft)
+                wind_ns = 0
+                if both is not None:
+                    tw = clock() if timings is not None else 0
+                    inside, wind = both(t, s.x, s.y, s.z)
+                    wind_ns = clock() - tw if timings is not None else 0   # the plant step's share
+                else:
+                    inside = self.wind.inside(s.x, s.y, s.z)
                 self.freeze(~inside, "left")
                 tick = Tick(t, s, self.throttle, self.reduced, self.plant.outputs.aoa_rad, self.active)
                 for obs in observers:
                     obs(tick)
                 if timings is not None:
                     t1 = clock()
-                    timings["control"].append(t1 - t0)
-                    t0 = t1
-            wind = self.wind.components(t, s.x, s.y, s.z)
+                    timings["control"].append(t1 - t0 - wind_ns)
+                    t0 = t1 - wind_ns
+            if wind is None:
+                wind = self.wind.components(t, s.x, s.y, s.z)
             out = self.plant.step(self.dt, wind, *self.cmd, active=self.active, heading_error=self.heading.value)
             self.stalled_for = np.where(out.aoa_rad > stall_limit, self.stalled_for + self.dt, 0.0)
             self.freeze(self.stalled_for > self.stall_time_s, "stall")
