@@ -78,8 +78,7 @@ def _masked_solve(H: list[list[Any]], r: list[Any], free: list[Any], xp: Any) ->
         b = xp.where(free[0] & free[1], H[0][1], 0.0)
         r0 = xp.where(free[0], r[0], 0.0)
         r1 = xp.where(free[1], r[1], 0.0)
-        det = a * d - b * b
-        return [(d * r0 - b * r1) / det, (a * r1 - b * r0) / det]
+        return list(_solve2(a, b, d, r0, r1))
     a = xp.where(free[0], H[0][0], 1.0)
     e = xp.where(free[1], H[1][1], 1.0)
     i_ = xp.where(free[2], H[2][2], 1.0)
@@ -89,6 +88,17 @@ def _masked_solve(H: list[list[Any]], r: list[Any], free: list[Any], xp: Any) ->
     r0 = xp.where(free[0], r[0], 0.0)
     r1 = xp.where(free[1], r[1], 0.0)
     r2 = xp.where(free[2], r[2], 0.0)
+    return list(_solve3(a, b, c, e, f, i_, r0, r1, r2))
+
+
+def _solve2(a: Any, b: Any, d: Any, r0: Any, r1: Any) -> tuple[Any, Any]:
+    """[[a, b], [b, d]] p = r in closed form (floats or arrays alike)."""
+    det = a * d - b * b
+    return (d * r0 - b * r1) / det, (a * r1 - b * r0) / det
+
+
+def _solve3(a: Any, b: Any, c: Any, e: Any, f: Any, i_: Any, r0: Any, r1: Any, r2: Any) -> tuple[Any, Any, Any]:
+    """[[a, b, c], [b, e, f], [c, f, i]] p = r by cofactors (floats or arrays alike)."""
     A00 = e * i_ - f * f
     A01 = c * f - b * i_
     A02 = b * f - c * e
@@ -96,9 +106,9 @@ def _masked_solve(H: list[list[Any]], r: list[Any], free: list[Any], xp: Any) ->
     A12 = b * c - a * f
     A22 = a * e - b * b
     det = a * A00 + b * A01 + c * A02
-    return [(A00 * r0 + A01 * r1 + A02 * r2) / det,
+    return ((A00 * r0 + A01 * r1 + A02 * r2) / det,
             (A01 * r0 + A11 * r1 + A12 * r2) / det,
-            (A02 * r0 + A12 * r1 + A22 * r2) / det]
+            (A02 * r0 + A12 * r1 + A22 * r2) / det)
 
 
 def _first_min(values: list[Any], xp: Any) -> list[Any]:
@@ -274,26 +284,13 @@ def _masked_solve_stacked(H: np.ndarray, H_diag: np.ndarray, r: np.ndarray, free
     if n == 2:
         a, d = diag
         b = np.where(free[0] & free[1], H[0, 1], 0.0)
-        r0, r1 = rf
-        det = a * d - b * b
-        np.divide(d * r0 - b * r1, det, out=out[0])
-        np.divide(a * r1 - b * r0, det, out=out[1])
+        out[0], out[1] = _solve2(a, b, d, *rf)
         return out
     a, e, i_ = diag
     b = np.where(free[0] & free[1], H[0, 1], 0.0)
     c = np.where(free[0] & free[2], H[0, 2], 0.0)
     f = np.where(free[1] & free[2], H[1, 2], 0.0)
-    r0, r1, r2 = rf
-    A00 = e * i_ - f * f
-    A01 = c * f - b * i_
-    A02 = b * f - c * e
-    A11 = a * i_ - c * c
-    A12 = b * c - a * f
-    A22 = a * e - b * b
-    det = a * A00 + b * A01 + c * A02
-    np.divide(A00 * r0 + A01 * r1 + A02 * r2, det, out=out[0])
-    np.divide(A01 * r0 + A11 * r1 + A12 * r2, det, out=out[1])
-    np.divide(A02 * r0 + A12 * r1 + A22 * r2, det, out=out[2])
+    out[0], out[1], out[2] = _solve3(a, b, c, e, f, i_, *rf)
     return out
 
 
