@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .companion import Companion
+from .supervisor import State
 
 
 @dataclass
@@ -40,7 +41,7 @@ def summarise(comp: Companion, settle_s: float = 5.0) -> dict:
     switched = np.ones(n, dtype=bool)
     switched[1:] = c.preset[1:] != c.preset[:-1]
     since = c.t_s - c.t_s[np.maximum.accumulate(np.where(switched, index, 0))] if n else c.t_s
-    engaged = names.index("ENGAGED") if "ENGAGED" in names else -1
+    engaged = names.index(State.ENGAGED.value) if State.ENGAGED.value in names else -1
     kept = ((c.state == engaged) & c.sent & ~np.isnan(c.position[:, 0]) & ~np.isnan(c.reference[:, 0])
             & (since >= settle_s))
     presets = []
