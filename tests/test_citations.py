@@ -68,7 +68,8 @@ def test_readme_and_docs_speak_impersonally_or_with_we():
 def test_the_patterns_catch_what_they_are_for():
     """The check has teeth: each kind of citation it exists for is caught, and the public ones are not."""
     shared, issue = "sha" + "red", "iss" + "ue"        # spelt apart, so this file does not cite them itself
-    caught = ["see " + shared + "/" + "reference/x.md", "(" + shared + " reference " + "sitl.md §2)",
+    ref = "ref" + "erence"
+    caught = ["see " + shared + "/" + ref + "/x.md", "(" + shared + " " + ref + " " + "sitl.md §2)",
               OUTSIDE_NOTES[1] + ".md §7", OUTSIDE_NOTES[0] + ".md §4", "Targets (" + issue + " 3):", "fixed in (#12)",
               "the " + "research note"]
     assert all(CITATION.search(s) for s in caught)

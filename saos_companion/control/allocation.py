@@ -140,8 +140,7 @@ def solve_box_qp(H: list[list[Any]], f: list[Any], lo: list[Any], hi: list[Any],
     """
     n = len(f)
     if xp.name == "numpy" and initial_x is None:
-        shapes = {np.shape(a) for a in (*f, *lo, *hi)}
-        shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
+        shape = _common_shape((*f, *lo, *hi))
         if len(shape) == 1:
             done0 = np.logical_not(needed) | np.zeros(shape, dtype=bool)
             xs, ss, its, dn = _box_qp_stacked(

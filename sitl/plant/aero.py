@@ -39,17 +39,21 @@ class PlantAero:
 
     def coefficients(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(CL, CD) at alpha [rad] (``coefficients_and_lift_slope`` without the slope: the plant's every step)."""
-        alpha_eff = self.alpha_zero_lift_rad + self.slope_ratio * (alpha - self.alpha_zero_lift_rad)
-        cl_2d, cd_2d = self.polar.values(alpha_eff)
-        cl = self.cl_factor * cl_2d
-        return cl, cd_2d + self.induced_factor * cl * cl + self.parasite_cd
+        return self._wing(*self.polar.values(self._section_alpha(alpha)))
 
     def coefficients_and_lift_slope(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(CL, CD, dCL/dalpha [1/rad]) at alpha [rad]."""
-        alpha_eff = self.alpha_zero_lift_rad + self.slope_ratio * (alpha - self.alpha_zero_lift_rad)
-        cl_2d, slope_2d, cd_2d, _ = self.polar.evaluate(alpha_eff)
+        cl_2d, slope_2d, cd_2d, _ = self.polar.evaluate(self._section_alpha(alpha))
+        return (*self._wing(cl_2d, cd_2d), self.cl_factor * self.slope_ratio * slope_2d)
+
+    def _section_alpha(self, alpha: np.ndarray) -> np.ndarray:
+        """The section's AoA for the wing's (the finite wing's smaller lift slope about zero lift)."""
+        return self.alpha_zero_lift_rad + self.slope_ratio * (alpha - self.alpha_zero_lift_rad)
+
+    def _wing(self, cl_2d: np.ndarray, cd_2d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The wing's (CL, CD) from the section's: induced and parasite drag added."""
         cl = self.cl_factor * cl_2d
-        return cl, cd_2d + self.induced_factor * cl * cl + self.parasite_cd, self.cl_factor * self.slope_ratio * slope_2d
+        return cl, cd_2d + self.induced_factor * cl * cl + self.parasite_cd
 
 
 def _section_polar(cfg: PlantConfig, file_hint: Any) -> PolarModel:
