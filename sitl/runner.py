@@ -38,6 +38,7 @@ A study calls it in a few lines::
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import math
 import os
@@ -292,10 +293,27 @@ def _sigint_ignored():
 START_METHOD = "fork" if sys.platform.startswith("linux") else "spawn"
 
 
+# The embedded cluster runs one worker per core, so whatever Dask does beside the chunks takes CPU from
+# them. Its monitoring is for a dashboard nobody opens here, and by default it is busy: each worker's
+# profiler samples the running chunk's stack 100 times a second (taking the GIL from it), every server's
+# event loop checks itself 50 times a second, each worker's memory is polled 10 times a second and the
+# system monitor twice. On the 2-core machine (30 s flights of the default ablation, 2 workers) that
+# was ~1 s of the client process's CPU per 16 s of wall; with the intervals below about half. The
+# memory limit is still enforced, checked every 2 s. An existing cluster (--scheduler) keeps its own
+# settings.
+EMBEDDED_CLUSTER_CONFIG = {
+    "distributed.worker.multiprocessing-method": START_METHOD,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "2s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+
 @contextlib.contextmanager
-def _fast_start():
+def _embedded_config():
     import dask
-    with dask.config.set({"distributed.worker.multiprocessing-method": START_METHOD}):
+    with dask.config.set(EMBEDDED_CLUSTER_CONFIG):
         yield
 
 
@@ -332,7 +350,7 @@ class _Dask(_Collector):
             # The scheduler's HTTP endpoint on any free port (":0"), not 8787, which may be taken. Its
             # processes log nothing: the runner reports every failure itself, and what they would say
             # (heartbeats failing while the cluster stops under a running chunk) is noise to the user.
-            with _sigint_ignored(), _fast_start():
+            with _sigint_ignored(), _embedded_config():
                 cluster = LocalCluster(n_workers=self.options.local_workers, threads_per_worker=1, processes=True,
                                        dashboard_address=":0", silence_logs=logging.CRITICAL)
             client = Client(cluster, set_as_default=False)
@@ -363,7 +381,8 @@ class _Dask(_Collector):
         client, cluster = self._connect()
         self.outcome.startup_s = time.perf_counter() - t0
         try:
-            workers = sum(client.nthreads().values())
+            threads = client.nthreads()
+            workers = sum(threads.values())
             self.outcome.workers = workers
             self.outcome.where = (f"on {workers} worker(s) of the Dask cluster at {self.options.scheduler}"
                                   if self.options.scheduler else f"on an embedded Dask cluster of {workers} worker(s)")
@@ -376,9 +395,18 @@ class _Dask(_Collector):
             where: dict[Any, tuple[int, int, int]] = {}
             topic = self._follow(client, tag) if self.progress is not None else None
 
+            # Every chunk depends on its block's payload, and Dask sends a task to a worker that holds its
+            # dependencies: left alone, every chunk would queue on the one worker that holds the payload
+            # and the others would get theirs only by work stealing, a second or two later (measured on
+            # the embedded 2-worker cluster). So the chunks are dealt out over the workers as a preference
+            # (a worker that dies, or is busy while another idles, gives its chunks up as usual).
+            spread = itertools.cycle([a for a in sorted(threads) for _ in range(threads[a])] or [None])
+
             def submit(b: int, lo: int, hi: int):
                 key = f"chunk-{b}-{lo}-{hi}-{tag}"
-                fut = client.submit(_fly_remote, self.blocks[b].fly, kits[b], lo, hi, topic, key, pure=False, key=key)
+                home = next(spread)
+                fut = client.submit(_fly_remote, self.blocks[b].fly, kits[b], lo, hi, topic, key, pure=False, key=key,
+                                    workers=None if home is None else [home], allow_other_workers=True)
                 where[fut] = (b, lo, hi)
                 return fut
 

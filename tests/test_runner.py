@@ -47,8 +47,8 @@ def cluster():
     """A two-worker LocalCluster for the module: its scheduler's address, and the cluster (to find pids)."""
     from distributed import LocalCluster
 
-    from sitl.runner import _fast_start
-    with _fast_start():          # for the module: a killed worker's restart is forked too (quick)
+    from sitl.runner import _embedded_config
+    with _embedded_config():          # for the module: a killed worker's restart is forked too (quick)
         lc = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                           silence_logs=logging.ERROR)
         try:
