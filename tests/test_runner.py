@@ -148,6 +148,26 @@ def test_a_killed_worker_s_chunks_fly_again_elsewhere_with_the_same_result(clust
         client.wait_for_workers(2, timeout=60)          # the nanny has restarted it, for the next tests
 
 
+def _which_worker(payload, lo, hi, progress=None):
+    return os.getpid()
+
+
+def test_the_chunks_are_dealt_out_over_the_workers_not_queued_where_the_payload_is(cluster):
+    """Every chunk depends on its block's payload, which one worker holds first: the chunks go to every
+    worker at once, not all to that one (the others would get theirs only by work stealing, a second
+    or more later, and a chunk shorter than that never)."""
+    import cloudpickle
+    from distributed import Client
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])      # the workers cannot import this module
+    with Client(cluster.scheduler_address, set_as_default=False) as client:
+        client.wait_for_workers(2, timeout=60)
+    for _ in range(3):
+        outcome = run([Block(_which_worker, np.zeros(1000), 2, "spread")],
+                      RunOptions(scheduler=cluster.scheduler_address, chunk=1))
+        pids = [piece for _, _, piece in outcome.pieces[0]]
+        assert len(set(pids)) == 2, pids
+
+
 @dataclass
 class _Failing:
     job: SettingJob
