@@ -140,6 +140,25 @@ def test_frozen_rows_do_not_move():
     assert p.state.x[1] == before.x[1] and p.state.vz[1] == before.vz[1] and p.state.x[0] != before.x[0]
 
 
+def test_a_step_leaves_the_arrays_of_earlier_states_alone_and_reads_a_replaced_field():
+    """Observers keep the state's arrays (a tick's record): a later step must not change them, and a
+    field replaced from outside, or written into, is what the next step flies from."""
+    p = plant(3, vx=10.0, pitch=0.05)
+    zero = np.zeros(3)
+    kept_x, kept_pitch = p.state.x, p.state.pitch
+    copies = kept_x.copy(), kept_pitch.copy()
+    for _ in range(3):
+        p.step(0.01, (zero,) * 3, zero, zero, zero, zero)
+    assert np.array_equal(kept_x, copies[0]) and np.array_equal(kept_pitch, copies[1])
+    assert not np.array_equal(p.state.x, copies[0])
+    p.state.z = np.array([-1.0, -2.0, -3.0])       # replaced, not written into
+    p.step(0.01, (zero,) * 3, zero, zero, zero, zero)
+    assert np.allclose(p.state.z, [-1.0, -2.0, -3.0], atol=0.01)
+    p.state.pitch[1] = 0.3                          # written into: the same row of the stack
+    p.step(0.01, (zero,) * 3, zero, zero, zero, zero)
+    assert p.state.pitch[1] > 0.25 and p.state.pitch[0] < 0.1
+
+
 def _wind_cases():
     # horizontal wind from the north and updraft, several strengths
     wn = np.array([-10.5, -10.5, -12.0, -9.0, -11.0])
