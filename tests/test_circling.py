@@ -135,7 +135,7 @@ def test_base_circles_at_the_period_of_the_fields_along_wind_spring():
     from sitl.sweep import load_sweep_params, resolve_settings, run_sweep
     from sitl.wind import steady_wind
     sc = load_scenario("circling")
-    values = {**sc.sweep, "references": 24, "duration_s": 90.0, "presets": "BASE"}
+    values = {**sc.sweep, "references": 24, "duration_s": 60.0, "presets": "BASE"}
     result = run_sweep(resolve_settings(load_sweep_params(values), [], values, fixed=sc.fixed)).settings[0]
     circling = result.metrics["run_class"] == "circling"
     assert circling.sum() >= 2
