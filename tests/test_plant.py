@@ -154,7 +154,7 @@ def test_a_step_leaves_the_arrays_of_earlier_states_alone_and_reads_a_replaced_f
     p.state.z = np.array([-1.0, -2.0, -3.0])       # replaced, not written into
     p.step(0.01, (zero,) * 3, zero, zero, zero, zero)
     assert np.allclose(p.state.z, [-1.0, -2.0, -3.0], atol=0.01)
-    p.state.pitch[1] = 0.3                          # written into: the same row of the stack
+    p.state.pitch[1] = 0.3                          # written into: the array the next step reads
     p.step(0.01, (zero,) * 3, zero, zero, zero, zero)
     assert p.state.pitch[1] > 0.25 and p.state.pitch[0] < 0.1
 
